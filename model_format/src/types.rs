@@ -1,0 +1,272 @@
+//! The records of a policy file. Every integer is fixed-width; blobs borrow from the file.
+
+use serde::{Deserialize, Serialize};
+
+/// Index of a tensor in the file's tensor table.
+pub type TensorId = u16;
+
+/// Most ops a file may hold (the runtime keeps them in a fixed array).
+pub const MAX_OPS: usize = 64;
+/// Most tensors a file may hold.
+pub const MAX_TENSORS: usize = 96;
+/// Most inputs one `Concat` takes.
+pub const MAX_CONCAT: usize = 8;
+/// Highest tensor rank.
+pub const MAX_RANK: usize = 3;
+
+/// Who made the policy and from what.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Provenance<'a> {
+    /// Action-space label, e.g. `rel-0.5`.
+    pub label: &'a str,
+    /// Environment steps trained.
+    pub steps: u64,
+    /// Training seed.
+    pub seed: u64,
+    /// Source revision of the program that wrote the file (e.g. a git hash).
+    pub source_revision: &'a str,
+    /// Network sizes and anything else worth keeping, free text.
+    pub note: &'a str,
+}
+
+/// What the policy observes (SPEC §2).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObservationSpec {
+    pub frame_height: u16,
+    pub frame_width: u16,
+    pub frame_channels: u16,
+    /// Frames in the stack (4): the runtime's latent history length.
+    pub stack: u8,
+    /// Number of scalars (5).
+    pub scalar_count: u8,
+    /// The scalars' order, as [`ScalarKind`] ids.
+    pub scalar_order: [u8; 5],
+}
+
+/// The five scalars of SPEC §2, by id.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum ScalarKind {
+    Throttle = 0,
+    Speed = 1,
+    Steer = 2,
+    LaneOffset = 3,
+    Heading = 4,
+}
+
+/// The action space (SPEC §1). The rules themselves live in the runtime.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ActionSpaceSpec {
+    /// Configuration id (0..9, see `runtime::actions::ActionConfig`).
+    pub config: u8,
+    /// Number of actions (the logits' length).
+    pub actions: u16,
+    /// Steering choices (grid values or deltas), in tenths.
+    pub steer_count: u8,
+    /// Throttle values, in thousandths.
+    pub throttle_milli: [u16; 2],
+}
+
+/// Element type of a tensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DType {
+    I8,
+    /// Wide outputs (logits, value) kept at a fine scale so argmax needs no tie-breaking by luck.
+    I32,
+}
+
+impl DType {
+    pub fn size(self) -> u32 {
+        match self {
+            DType::I8 => 1,
+            DType::I32 => 4,
+        }
+    }
+}
+
+/// A tensor: shape, element type, quantization and its place in the arena.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tensor {
+    /// Dimensions, outermost first (`[H, W, C]`, `[T, C]` or `[C]`); unused trailing dims are 0.
+    pub shape: [u16; MAX_RANK],
+    pub rank: u8,
+    pub dtype: DType,
+    /// Real value = scale * (q - zero_point).
+    pub scale: f32,
+    pub zero_point: i32,
+    /// Byte offset in the arena.
+    pub offset: u32,
+}
+
+impl Tensor {
+    pub fn dims(&self) -> &[u16] {
+        &self.shape[..(self.rank as usize).min(MAX_RANK)]
+    }
+    /// Number of elements (product of dims), in u64 so no file can overflow it.
+    pub fn elements(&self) -> u64 {
+        self.dims().iter().map(|d| *d as u64).product()
+    }
+    pub fn bytes(&self) -> u64 {
+        self.elements() * self.dtype.size() as u64
+    }
+    /// The channel (last) dimension.
+    pub fn channels(&self) -> u16 {
+        self.dims().last().copied().unwrap_or(0)
+    }
+}
+
+/// Fused activation as a clamp in the quantized domain (TFLite style): ReLU is
+/// `[max(zero_point, -128), 127]`, ReLU6 also caps at the code of 6.0, none is `[-128, 127]`.
+/// The exporter computes the bounds, so the runtime needs no float math for them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Clamp {
+    pub min: i8,
+    pub max: i8,
+}
+
+impl Clamp {
+    /// No activation.
+    pub const NONE: Clamp = Clamp { min: -128, max: 127 };
+}
+
+/// Per-output-channel requantization: int32 bias, Q31 multiplier and shift.
+/// `bias` holds `4 * C` bytes (i32 LE), `multiplier` `4 * C` bytes (i32 LE), `shift` `C` bytes (i8).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Requant<'a> {
+    #[serde(borrow)]
+    pub bias: &'a [u8],
+    #[serde(borrow)]
+    pub multiplier: &'a [u8],
+    #[serde(borrow)]
+    pub shift: &'a [u8],
+}
+
+/// A weighted layer's parameters. `weights` holds i8, laid out per op kind (see FORMAT.md).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Weights<'a> {
+    #[serde(borrow)]
+    pub weights: &'a [u8],
+    #[serde(borrow)]
+    pub requant: Requant<'a>,
+}
+
+/// One operation. Tensors are referred to by id; all shapes are checked at load.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Op<'a> {
+    /// Dense 2-D convolution over `[H, W, Cin]` -> `[Ho, Wo, Cout]`; weights `[Cout][k][k][Cin]`.
+    /// A 1x1 kernel is the pointwise convolution.
+    Conv2d {
+        input: TensorId,
+        output: TensorId,
+        kernel: u8,
+        stride: u8,
+        pad: u8,
+        act: Clamp,
+        #[serde(borrow)]
+        params: Weights<'a>,
+    },
+    /// Depthwise 2-D convolution, multiplier 1; weights `[k][k][C]`.
+    DepthwiseConv2d {
+        input: TensorId,
+        output: TensorId,
+        kernel: u8,
+        stride: u8,
+        pad: u8,
+        act: Clamp,
+        #[serde(borrow)]
+        params: Weights<'a>,
+    },
+    /// Fully connected over all input elements -> `[Cout]`; weights `[Cout][N]`.
+    /// The output may be `I32` (no clamp): the logits and the value.
+    FullyConnected {
+        input: TensorId,
+        output: TensorId,
+        act: Clamp,
+        #[serde(borrow)]
+        params: Weights<'a>,
+    },
+    /// 1-D convolution over time, `[T, Cin]` -> `[To, Cout]`, stride 1; weights `[Cout][k][Cin]`.
+    Conv1d {
+        input: TensorId,
+        output: TensorId,
+        kernel: u8,
+        pad: u8,
+        act: Clamp,
+        #[serde(borrow)]
+        params: Weights<'a>,
+    },
+    /// Elementwise `a + b` with rescaling (TFLite's int8 ADD: both inputs shifted left by
+    /// `left_shift`, each rescaled to a common scale, summed, rescaled to the output).
+    Add {
+        a: TensorId,
+        b: TensorId,
+        output: TensorId,
+        left_shift: u8,
+        a_multiplier: i32,
+        a_shift: i8,
+        b_multiplier: i32,
+        b_shift: i8,
+        out_multiplier: i32,
+        out_shift: i8,
+        act: Clamp,
+    },
+    /// Concatenation along the last axis; each input rescaled to the output's quantization.
+    Concat {
+        inputs: [TensorId; MAX_CONCAT],
+        count: u8,
+        output: TensorId,
+        multipliers: [i32; MAX_CONCAT],
+        shifts: [i8; MAX_CONCAT],
+    },
+    /// Mean over every axis but the last: `[H, W, C]` or `[T, C]` -> `[C]`.
+    /// `multiplier`/`shift` encode `in_scale / (out_scale * count)`.
+    AvgPool {
+        input: TensorId,
+        output: TensorId,
+        multiplier: i32,
+        shift: i8,
+    },
+    /// Elementwise lookup table (256 entries, indexed by `q + 128`): hard-swish, or any other
+    /// activation, exactly, in integers.
+    Lut {
+        input: TensorId,
+        output: TensorId,
+        #[serde(borrow)]
+        table: &'a [u8],
+    },
+}
+
+/// Which tensors the runtime feeds and reads, and where the two stages split.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct IoSpec {
+    /// `[64, 64, 3]` i8: the newest frame, quantized from u8 as `q = u8 - 128`.
+    pub frame: TensorId,
+    /// `[512]` i8: the encoder's output for the newest frame.
+    pub latent: TensorId,
+    /// `[stack, 512]` i8: the last `stack` latents, oldest first (persistent across steps).
+    pub history: TensorId,
+    /// `[5]` i8: the quantized scalars.
+    pub scalars: TensorId,
+    /// `[actions]` i32: the policy logits.
+    pub logits: TensorId,
+    /// `[1]` i32: the value estimate.
+    pub value: TensorId,
+    /// Ops `[0, encoder_ops)` encode the frame; the rest run the head on history + scalars.
+    pub encoder_ops: u16,
+}
+
+/// The fixed-size part of the body, before the tensor and op records.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Header<'a> {
+    #[serde(borrow)]
+    pub provenance: Provenance<'a>,
+    pub observation: ObservationSpec,
+    pub action_space: ActionSpaceSpec,
+    pub io: IoSpec,
+    /// Bytes of arena the runtime needs (tensors + history).
+    pub arena_bytes: u32,
+    /// Multiply-accumulates of one step (encoder on one frame + head).
+    pub macs_per_step: u64,
+    pub tensor_count: u16,
+    pub op_count: u16,
+}
