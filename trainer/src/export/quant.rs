@@ -1,0 +1,147 @@
+//! Float -> int8 arithmetic of the TFLite scheme: per-tensor asymmetric activations,
+//! per-channel symmetric weights, int32 biases, Q31 multipliers with shifts.
+//!
+//! All of it is plain scalar f64/f32 code in a fixed order, so the policy file bytes do not
+//! depend on the CPU's SIMD features or the thread count.
+
+/// Asymmetric int8 quantization of one tensor: `real = scale * (q - zero_point)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QParams {
+    pub scale: f32,
+    pub zero_point: i32,
+}
+
+impl QParams {
+    /// From a calibrated range, widened to contain 0 and at least `1e-3` wide.
+    pub fn from_range(min: f32, max: f32) -> QParams {
+        let min = min.min(0.0);
+        let max = max.max(0.0).max(min + 1e-3);
+        let scale = (max as f64 - min as f64) / 255.0;
+        let zp = (-128.0 - min as f64 / scale).round().clamp(-128.0, 127.0) as i32;
+        QParams {
+            scale: scale as f32,
+            zero_point: zp,
+        }
+    }
+
+    pub fn quantize(&self, x: f32) -> i8 {
+        let q = (x as f64 / self.scale as f64).round() + self.zero_point as f64;
+        q.clamp(-128.0, 127.0) as i8
+    }
+
+    pub fn dequantize(&self, q: i32) -> f32 {
+        self.scale * (q - self.zero_point) as f32
+    }
+}
+
+/// TFLite's QuantizeMultiplier: `m` = `q * 2^shift` with `q` a Q31 in [0.5, 1).
+pub fn quantize_multiplier(m: f64) -> (i32, i8) {
+    if !(m.is_finite() && m > 0.0) {
+        return (0, 0);
+    }
+    let mut shift = m.log2().floor() as i32 + 1;
+    let mut q = m / 2f64.powi(shift);
+    // log2 can be off by one at exact powers of two.
+    while q >= 1.0 {
+        q /= 2.0;
+        shift += 1;
+    }
+    while q < 0.5 {
+        q *= 2.0;
+        shift -= 1;
+    }
+    let mut qi = (q * (1i64 << 31) as f64).round() as i64;
+    if qi == 1i64 << 31 {
+        qi /= 2;
+        shift += 1;
+    }
+    if shift < -31 {
+        return (0, 0);
+    }
+    if shift > 30 {
+        return (i32::MAX, 30);
+    }
+    (qi as i32, shift as i8)
+}
+
+/// Per-output-channel symmetric int8 weights: returns the bytes and the per-channel scales.
+/// `w` is `[channels][per]`, or with `interleaved` (depthwise `[k][k][c]`) channel-minor.
+pub fn quantize_weights(w: &[f32], channels: usize, interleaved: bool) -> (Vec<u8>, Vec<f32>) {
+    let per = w.len() / channels;
+    let at = |c: usize, i: usize| if interleaved { i * channels + c } else { c * per + i };
+    let scales: Vec<f32> = (0..channels)
+        .map(|c| {
+            let m = (0..per).map(|i| w[at(c, i)].abs()).fold(0f32, f32::max);
+            if m > 0.0 {
+                m / 127.0
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let mut out = vec![0u8; w.len()];
+    for c in 0..channels {
+        for i in 0..per {
+            let q = (w[at(c, i)] as f64 / scales[c] as f64).round().clamp(-127.0, 127.0) as i8;
+            out[at(c, i)] = q as u8;
+        }
+    }
+    (out, scales)
+}
+
+/// Bias, multiplier and shift blobs for an op with per-channel weight scales.
+pub fn requant_blobs(bias: &[f32], s_in: f32, s_w: &[f32], s_out: f32) -> (Vec<u8>, Vec<u8>, Vec<u8>) {
+    let mut b = Vec::with_capacity(4 * bias.len());
+    let mut m = Vec::with_capacity(4 * bias.len());
+    let mut s = Vec::with_capacity(bias.len());
+    for (c, bv) in bias.iter().enumerate() {
+        let acc_scale = s_in as f64 * s_w[c] as f64;
+        let q = (*bv as f64 / acc_scale).round().clamp(i32::MIN as f64, i32::MAX as f64) as i32;
+        b.extend_from_slice(&q.to_le_bytes());
+        let (mm, sh) = quantize_multiplier(acc_scale / s_out as f64);
+        m.extend_from_slice(&mm.to_le_bytes());
+        s.push(sh as u8);
+    }
+    (b, m, s)
+}
+
+/// The 256-entry table of an elementwise function from `inp` to `out` quantization.
+pub fn lut(inp: QParams, out: QParams, f: impl Fn(f32) -> f32) -> Vec<u8> {
+    (0..256)
+        .map(|i| out.quantize(f(inp.dequantize(i - 128))) as u8)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantize_multiplier_matches_tflite_examples() {
+        assert_eq!(quantize_multiplier(0.5), (1 << 30, 0));
+        assert_eq!(quantize_multiplier(1.0), (1 << 30, 1));
+        assert_eq!(quantize_multiplier(0.25), (1 << 30, -1));
+        let (m, s) = quantize_multiplier(0.3);
+        let back = m as f64 / (1u64 << 31) as f64 * 2f64.powi(s as i32);
+        assert!((back - 0.3).abs() < 1e-9);
+        assert_eq!(quantize_multiplier(1e-20), (0, 0));
+        assert_eq!(quantize_multiplier(0.0), (0, 0));
+    }
+
+    #[test]
+    fn range_contains_zero_exactly() {
+        let q = QParams::from_range(0.0, 6.0);
+        assert_eq!(q.zero_point, -128);
+        assert_eq!(q.quantize(0.0), -128);
+        let q = QParams::from_range(-1.0, 3.0);
+        assert_eq!(q.dequantize(q.quantize(0.0) as i32), 0.0);
+    }
+
+    #[test]
+    fn per_channel_weights_use_full_range() {
+        let w = [0.5, -1.0, 0.25, 2.0];
+        let (q, s) = quantize_weights(&w, 2, false);
+        assert_eq!(s, vec![1.0 / 127.0, 2.0 / 127.0]);
+        assert_eq!(q.iter().map(|b| *b as i8).collect::<Vec<_>>(), vec![64, -127, 16, 127]);
+    }
+}
