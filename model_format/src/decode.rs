@@ -6,8 +6,8 @@ use crate::plan::{check_arena, lifetimes};
 use crate::types::{DType, Header, Op, Tensor, MAX_OPS, MAX_TENSORS};
 use crate::{crc32, FORMAT_VERSION, MAGIC};
 
-/// Bytes before the body: magic and version.
-pub const PREFIX_LEN: usize = 6;
+/// Bytes before the body: magic, version and the body length.
+pub const PREFIX_LEN: usize = 10;
 /// Bytes after the body: the CRC-32.
 pub const TRAILER_LEN: usize = 4;
 
@@ -54,6 +54,21 @@ impl<'a> PolicyFile<'a> {
             return Err(FormatError::UnsupportedVersion {
                 found: version,
                 supported: FORMAT_VERSION,
+            });
+        }
+        // The body length comes before the CRC check so that a cut file says "truncated"
+        // with the numbers, not just "corrupted".
+        let body_len = u32::from_le_bytes([bytes[6], bytes[7], bytes[8], bytes[9]]) as u64;
+        let needed = PREFIX_LEN as u64 + body_len + TRAILER_LEN as u64;
+        if (bytes.len() as u64) < needed {
+            return Err(FormatError::Truncated {
+                needed,
+                available: bytes.len() as u64,
+            });
+        }
+        if (bytes.len() as u64) > needed {
+            return Err(FormatError::TrailingBytes {
+                count: bytes.len() as u64 - needed,
             });
         }
         let split = bytes.len() - TRAILER_LEN;

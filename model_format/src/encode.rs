@@ -5,7 +5,7 @@ extern crate alloc;
 use alloc::vec::Vec;
 
 use crate::check::check_op;
-use crate::decode::PolicyFile;
+use crate::decode::{PolicyFile, PREFIX_LEN};
 use crate::error::FormatError;
 use crate::plan::plan_arena;
 use crate::types::{Header, Op, Tensor};
@@ -56,6 +56,7 @@ pub fn encode_unchecked(
     let mut out = Vec::new();
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&[0; 4]); // body length, filled in below
     out.extend_from_slice(&postcard::to_allocvec(header).map_err(err)?);
     for t in tensors {
         out.extend_from_slice(&postcard::to_allocvec(t).map_err(err)?);
@@ -63,13 +64,17 @@ pub fn encode_unchecked(
     for op in ops {
         out.extend_from_slice(&postcard::to_allocvec(op).map_err(err)?);
     }
+    let body_len = u32::try_from(out.len() - PREFIX_LEN).map_err(|_| FormatError::Encode {
+        reason: "body larger than 4 GiB",
+    })?;
+    out[6..10].copy_from_slice(&body_len.to_le_bytes());
     let crc = crc32(&out);
     out.extend_from_slice(&crc.to_le_bytes());
     Ok(out)
 }
 
 /// Recomputes the CRC of a file whose body was edited (tests of validation past the CRC).
-pub fn reseal(bytes: &mut Vec<u8>) {
+pub fn reseal(bytes: &mut [u8]) {
     if bytes.len() < 4 {
         return;
     }

@@ -24,7 +24,7 @@ pub enum FormatError {
     CrcMismatch { stored: u32, computed: u32 },
     #[error("{record:?} does not decode at body byte {offset}")]
     Malformed { record: Record, offset: u64 },
-    #[error("{count} unexpected bytes after the last op record")]
+    #[error("{count} unexpected bytes after the declared end of the file or body")]
     TrailingBytes { count: u64 },
     #[error("too many {what}: {found} (at most {max})")]
     TooMany { what: &'static str, found: u32, max: u32 },

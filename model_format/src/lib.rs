@@ -1,6 +1,7 @@
 //! The reins policy file: one compact, versioned, checksummed file per trained policy.
 //!
-//! Layout: `MAGIC` (4 bytes), [`FORMAT_VERSION`] (u16 LE), a postcard body, CRC-32 (u32 LE)
+//! Layout: `MAGIC` (4 bytes), [`FORMAT_VERSION`] (u16 LE), body length (u32 LE), a postcard
+//! body, CRC-32 (u32 LE)
 //! over everything before it. The body is one [`Header`], then `tensor_count` [`Tensor`]
 //! records, then `op_count` [`Op`] records, each a postcard value (see `FORMAT.md`).
 //!

@@ -92,20 +92,26 @@ fn mini_graph_round_trips_with_planned_arena_and_macs() {
 fn every_truncation_of_the_golden_file_is_refused() {
     for n in 0..GOLDEN.len() {
         let e = PolicyFile::parse(&GOLDEN[..n]).unwrap_err();
-        // Short prefixes are truncated; longer ones lose the CRC trailer.
-        assert!(matches!(e, FormatError::Truncated { .. } | FormatError::CrcMismatch { .. }), "prefix {n}: {e:?}");
+        // Before the length field: wrong magic for nothing at all is still "truncated".
+        assert!(matches!(e, FormatError::Truncated { .. }), "prefix {n}: {e:?}");
     }
     assert!(PolicyFile::parse(GOLDEN).is_ok());
 }
 
 #[test]
-fn a_golden_file_cut_in_half_reports_truncation_or_crc() {
+fn a_golden_file_cut_in_half_reports_truncation_with_the_numbers() {
     let half = &GOLDEN[..GOLDEN.len() / 2];
-    assert!(matches!(PolicyFile::parse(half), Err(FormatError::CrcMismatch { .. })));
+    assert_eq!(
+        PolicyFile::parse(half).unwrap_err(),
+        FormatError::Truncated { needed: GOLDEN.len() as u64, available: half.len() as u64 }
+    );
     assert_eq!(
         PolicyFile::parse(&GOLDEN[..5]).unwrap_err(),
-        FormatError::Truncated { needed: 10, available: 5 }
+        FormatError::Truncated { needed: 14, available: 5 }
     );
+    let mut long = GOLDEN.to_vec();
+    long.push(0);
+    assert_eq!(PolicyFile::parse(&long).unwrap_err(), FormatError::TrailingBytes { count: 1 });
 }
 
 #[test]
@@ -209,7 +215,9 @@ fn random_bytes_never_panic() {
     proptest!(|(data in proptest::collection::vec(any::<u8>(), 0..512))| {
         let _ = PolicyFile::parse(&data);
         let mut v = b"RPOL\x01\x00".to_vec();
+        v.extend_from_slice(&(data.len() as u32).to_le_bytes());
         v.extend_from_slice(&data);
+        v.extend_from_slice(&[0; 4]);
         reseal(&mut v);
         let _ = PolicyFile::parse(&v);
     });

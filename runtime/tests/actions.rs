@@ -26,7 +26,11 @@ fn counts_match_spec_table() {
 
 #[test]
 fn fixed_grids_are_the_papers() {
-    let vals = |c: ActionConfig| (0..c.steer_count()).map(|i| c.steer_value(i)).collect::<Vec<_>>();
+    let vals = |c: ActionConfig| {
+        (0..c.steer_count())
+            .map(|i| c.steer_value(i))
+            .collect::<Vec<_>>()
+    };
     assert_eq!(vals(ActionConfig::Fix101), [-1, 0, 1]);
     assert_eq!(vals(ActionConfig::Fix202), [-2, 0, 2]);
     assert_eq!(vals(ActionConfig::Fix21012), [-2, -1, 0, 1, 2]);
@@ -40,7 +44,9 @@ fn dynamic_valid_set_equals_spec_formula() {
     for c in [ActionConfig::Dyn05, ActionConfig::Dyn10] {
         let s_n = c.steer_count();
         for st in 0..s_n {
-            let state = SteerState { steer_tenths: c.steer_value(st) };
+            let state = SteerState {
+                steer_tenths: c.steer_value(st),
+            };
             let m = c.mask(state);
             let expected: Vec<usize> = if st == 0 {
                 vec![0, 1, 2]
@@ -66,19 +72,36 @@ fn relative_masks_exactly_the_deltas_leaving_the_range() {
             let m = c.mask(s);
             for (di, d) in REL_DELTAS.iter().enumerate() {
                 let next = s.steer_tenths + d;
-                assert_eq!(m.valid[di * THROTTLES], lo <= next && next <= hi, "{} s={s:?} d={d}", c.label());
+                assert_eq!(
+                    m.valid[di * THROTTLES],
+                    lo <= next && next <= hi,
+                    "{} s={s:?} d={d}",
+                    c.label()
+                );
             }
         }
         // At the bound both deltas toward it are masked, one step inside only the +-0.2.
-        assert_eq!(c.mask(SteerState { steer_tenths: hi }).count(), 3 * THROTTLES);
-        assert_eq!(c.mask(SteerState { steer_tenths: hi - 1 }).count(), 4 * THROTTLES);
+        assert_eq!(
+            c.mask(SteerState { steer_tenths: hi }).count(),
+            3 * THROTTLES
+        );
+        assert_eq!(
+            c.mask(SteerState {
+                steer_tenths: hi - 1
+            })
+            .count(),
+            4 * THROTTLES
+        );
     }
 }
 
 #[test]
 fn episode_start_dynamic_is_centred_on_zero() {
     let m = ActionConfig::Dyn05.mask(ActionConfig::Dyn05.initial_state());
-    let valid_steer: Vec<i8> = (0..11).filter(|i| m.valid[i * 2]).map(|i| ActionConfig::Dyn05.steer_value(i)).collect();
+    let valid_steer: Vec<i8> = (0..11)
+        .filter(|i| m.valid[i * 2])
+        .map(|i| ActionConfig::Dyn05.steer_value(i))
+        .collect();
     assert_eq!(valid_steer, [-2, -1, 0, 1, 2]);
 }
 

@@ -12,8 +12,28 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Pretrain the image encoder as an autoencoder on BEV frames of the training sections.
+    Pretrain(cli::pretrain::Args),
+    /// Train a policy with masked PPO on one of the nine action spaces.
+    Train(cli::train::Args),
+    /// Quantize a trained run into an int8 policy file and check float-vs-int8 agreement.
+    Export(cli::export::Args),
     /// Print a policy file's header, ops, arena, MACs, provenance and CRC.
     Inspect(cli::inspect::Args),
+    /// Drive routes with the reference pure-pursuit driver; print success, steps, lane deviation, collisions.
+    Drive(cli::drive::Args),
+    /// Draw a map with every route coloured by category and labelled, as a PNG.
+    Map(cli::map::Args),
+    /// Evaluate a policy file on the 11 test routes: the paper's tables as md, csv, json and a picture.
+    Eval(cli::eval::Args),
+    /// Run a policy file in the fixed-rate loop on the simulator, optionally logging MCAP.
+    Run(cli::run::Args),
+    /// Replay an MCAP log through the runtime; exit 0 iff every decision matches.
+    Replay(cli::replay::Args),
+    /// The paper's study: train, export and evaluate every (configuration, seed), then report.
+    Study(cli::study::Args),
+    /// Measure simulator, runtime and trainer throughput.
+    Bench(cli::bench::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -23,7 +43,17 @@ fn main() -> std::process::ExitCode {
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Pretrain(a) => cli::pretrain::run(a),
+        Command::Train(a) => cli::train::run(a),
+        Command::Export(a) => cli::export::run(a),
         Command::Inspect(a) => cli::inspect::run(a),
+        Command::Run(a) => cli::run::run(a),
+        Command::Replay(a) => cli::replay::run(a),
+        Command::Study(a) => cli::study::run(a),
+        Command::Drive(a) => cli::drive::run(a),
+        Command::Map(a) => cli::map::run(a),
+        Command::Eval(a) => cli::eval::run(a),
+        Command::Bench(a) => cli::bench::run(a),
     };
     match result {
         Ok(code) => code,

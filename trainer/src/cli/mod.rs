@@ -1,1 +1,12 @@
+pub mod bench;
+pub mod bench_runtime;
+pub mod drive;
+pub mod eval;
+pub mod export;
 pub mod inspect;
+pub mod map;
+pub mod pretrain;
+pub mod replay;
+pub mod run;
+pub mod study;
+pub mod train;

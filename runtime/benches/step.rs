@@ -1,0 +1,37 @@
+//! `Policy::step` on the paper-sized random-weight graph (runtime::testgraph::paper_like) and
+//! the tiny one: `cargo bench -p runtime --bench step`. For the p50/p99/max distribution
+//! `reins bench --json` reports, see trainer's `cli/bench_runtime.rs`.
+#[path = "../src/testgraph.rs"]
+#[allow(dead_code, unused_imports)]
+mod testgraph;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use runtime::actions::ActionConfig;
+use runtime::{Kernels, Policy, FRAME_BYTES};
+
+fn step(c: &mut Criterion) {
+    for (name, file) in [
+        (
+            "step paper_like",
+            testgraph::paper_like(ActionConfig::Rel05, 1),
+        ),
+        ("step tiny", testgraph::tiny(ActionConfig::Rel05, 1)),
+    ] {
+        let mut arena = vec![0u8; Policy::arena_bytes(&file).unwrap()];
+        let mut p = Policy::new(&file, &mut arena).unwrap();
+        let macs = p.file().header.macs_per_step;
+        let mut g = c.benchmark_group(name);
+        g.throughput(Throughput::Elements(macs));
+        let frame = [77u8; FRAME_BYTES];
+        let scalars = [0.1, 0.5, -0.2, 0.3, 0.05];
+        g.bench_function("fast", |b| b.iter(|| p.step(&frame, &scalars)));
+        p.set_kernels(Kernels::Reference);
+        g.sample_size(10);
+        g.bench_function("reference", |b| b.iter(|| p.step(&frame, &scalars)));
+        p.set_kernels(Kernels::Fast);
+        g.finish();
+    }
+}
+
+criterion_group!(benches, step);
+criterion_main!(benches);

@@ -1,0 +1,62 @@
+//! Host side of the embedded check: runs a policy file over an input sequence and prints
+//! one line per decision, in exactly the text the firmware prints over semihosting.
+//!
+//! `cargo run -p runtime --example embedded_host -- POLICY.rpol INPUTS.bin`
+//!
+//! INPUTS.bin is a sequence of records, one per step: a 64x64x3 u8 frame (12288 bytes),
+//! then the five scalars as f32 little-endian (20 bytes). See fixtures/embedded/README.md.
+use std::process::ExitCode;
+
+use runtime::{Policy, FRAME_BYTES, SCALARS};
+
+/// Bytes of one input record.
+const RECORD: usize = FRAME_BYTES + 4 * SCALARS;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    let [_, policy, inputs] = &args[..] else {
+        eprintln!("usage: embedded_host POLICY.rpol INPUTS.bin");
+        return ExitCode::from(2);
+    };
+    let read = |p: &str| std::fs::read(p).map_err(|e| format!("{p}: {e}"));
+    let (file, inputs) = match (read(policy), read(inputs)) {
+        (Ok(f), Ok(i)) => (f, i),
+        (Err(e), _) | (_, Err(e)) => {
+            eprintln!("{e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if inputs.len() % RECORD != 0 {
+        eprintln!(
+            "{}: {} bytes is not a whole number of {RECORD}-byte records",
+            args[2],
+            inputs.len()
+        );
+        return ExitCode::FAILURE;
+    }
+    let need = match Policy::arena_bytes(&file) {
+        Ok(n) => n,
+        Err(e) => {
+            eprintln!("{policy}: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let mut arena = vec![0u8; need];
+    let mut p = match Policy::new(&file, &mut arena) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("{policy}: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    for (i, rec) in inputs.chunks_exact(RECORD).enumerate() {
+        let (frame, sc) = rec.split_at(FRAME_BYTES);
+        let frame: &[u8; FRAME_BYTES] = frame.try_into().expect("record split");
+        let mut scalars = [0f32; SCALARS];
+        for (s, b) in scalars.iter_mut().zip(sc.chunks_exact(4)) {
+            *s = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        }
+        println!("step {i} {}", p.step(frame, &scalars));
+    }
+    ExitCode::SUCCESS
+}

@@ -1,0 +1,54 @@
+//! Per-op and per-step host timing of `Policy::step` on the paper-sized random-weight graph
+//! (`runtime::testgraph::paper_like`): median microseconds per op, then the step's p50, p99
+//! and their ratio over STEPS steps (default 2000).
+//!
+//! `cargo run --release -p runtime --example step_profile [STEPS]` (add
+//! `RUSTFLAGS="-C target-cpu=native"` for the AVX2 build). Other load on the machine shows up
+//! in p99 first: compare numbers taken at quiet moments.
+#[path = "../src/testgraph.rs"]
+#[allow(dead_code, unused_imports)]
+mod testgraph;
+
+use runtime::actions::ActionConfig;
+use runtime::{Policy, FRAME_BYTES};
+use std::time::Instant;
+
+fn main() {
+    let steps: usize = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2000)
+        .max(1);
+    let file = testgraph::paper_like(ActionConfig::Rel05, 1);
+    let mut arena = vec![0u8; Policy::arena_bytes(&file).expect("test graphs validate")];
+    let mut p = Policy::new(&file, &mut arena).expect("test graphs load");
+    let frame = [77u8; FRAME_BYTES];
+    let scalars = [0.1, 0.5, -0.2, 0.3, 0.05];
+    let mut per_op: Vec<Vec<u64>> = vec![Vec::new(); 64];
+    let mut total = Vec::with_capacity(steps);
+    for _ in 0..steps {
+        let t0 = Instant::now();
+        let mut last = t0;
+        p.step_observed(&frame, &scalars, |op| {
+            let now = Instant::now();
+            if let Some(v) = per_op.get_mut(op) {
+                v.push((now - last).as_nanos() as u64);
+            }
+            last = now;
+        });
+        total.push((Instant::now() - t0).as_nanos() as u64);
+    }
+    let us = |ns: u64| ns as f64 / 1000.0;
+    for (i, v) in per_op.iter_mut().enumerate().filter(|(_, v)| !v.is_empty()) {
+        v.sort_unstable();
+        print!("op{i} {:.1}  ", us(v[v.len() / 2]));
+    }
+    total.sort_unstable();
+    let (p50, p99) = (total[steps / 2], total[(steps * 99 / 100).min(steps - 1)]);
+    println!(
+        "\nstep p50 {:.1} us, p99 {:.1} us, p99/p50 {:.2} ({steps} steps)",
+        us(p50),
+        us(p99),
+        p99 as f64 / p50.max(1) as f64
+    );
+}

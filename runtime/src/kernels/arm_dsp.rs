@@ -1,0 +1,244 @@
+//! Cortex-M4 (ARMv7E-M DSP extension): two 16-bit multiply-accumulates per `SMLAD`.
+//!
+//! Four weights (i8) load as one word; `SXTB16` sign-extends bytes 0 and 2 into `(w0, w2)`
+//! and, rotated by 8, bytes 1 and 3 into `(w1, w3)`. The activations (i16) are stored
+//! reordered by [`prepare`] so that two word loads give `(p0, p2)` and `(p1, p3)`. Per 8 MACs
+//! (4 activations, 2 rows): 2 + 2 * (1 + 2 + 2) = 12 instructions instead of about 32 for
+//! scalar `ldrsb`/`mla`. `SMLAD`'s products are exact and its sum
+//! wraps modulo 2^32 (it only sets the Q flag), which is the reference's wrapping sum.
+
+use core::arch::asm;
+
+pub const LANES: usize = 4;
+
+#[inline(always)]
+fn sxtb16(x: u32) -> u32 {
+    let r: u32;
+    // SAFETY: a register-only DSP instruction (ARMv7E-M, which every thumbv7em target has);
+    // no memory, no stack, no flags.
+    unsafe {
+        asm!("sxtb16 {r}, {x}", r = lateout(reg) r, x = in(reg) x, options(pure, nomem, nostack, preserves_flags))
+    };
+    r
+}
+
+#[inline(always)]
+fn sxtb16_ror8(x: u32) -> u32 {
+    let r: u32;
+    // SAFETY: as `sxtb16`.
+    unsafe {
+        asm!("sxtb16 {r}, {x}, ror #8", r = lateout(reg) r, x = in(reg) x, options(pure, nomem, nostack, preserves_flags))
+    };
+    r
+}
+
+/// `acc + a.lo * b.lo + a.hi * b.hi` (16-bit halves, signed), wrapping.
+#[inline(always)]
+fn smlad(a: u32, b: u32, acc: i32) -> i32 {
+    let r: i32;
+    // SAFETY: as `sxtb16`; SMLAD may set the sticky Q flag, which nothing here reads.
+    unsafe {
+        asm!("smlad {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack, preserves_flags))
+    };
+    r
+}
+
+/// `acc + a.lo * b.lo` (signed 16-bit halves), wrapping.
+#[inline(always)]
+fn smlabb(a: u32, b: u32, acc: i32) -> i32 {
+    let r: i32;
+    // SAFETY: as `smlad` (may set the sticky Q flag, which nothing reads).
+    unsafe {
+        asm!("smlabb {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack, preserves_flags))
+    };
+    r
+}
+
+/// `acc + a.hi * b.hi` (signed 16-bit halves), wrapping.
+#[inline(always)]
+fn smlatt(a: u32, b: u32, acc: i32) -> i32 {
+    let r: i32;
+    // SAFETY: as `smlad`.
+    unsafe {
+        asm!("smlatt {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack, preserves_flags))
+    };
+    r
+}
+
+/// Halfword-wise `a - b` (each half wrapping modulo 2^16).
+#[inline(always)]
+fn ssub16(a: u32, b: u32) -> u32 {
+    let r: u32;
+    // SAFETY: as `sxtb16`; SSUB16 sets the APSR.GE bits, which nothing here reads (and no
+    // flags are declared preserved).
+    unsafe {
+        asm!("ssub16 {r}, {a}, {b}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, options(pure, nomem, nostack))
+    };
+    r
+}
+
+/// Channels [`dw_mac`] takes per call.
+pub const DW_GROUP: usize = 4;
+
+/// Depthwise step for four channels: `r[j] += (x[j] - zp) * w[j]`. One word of activations
+/// and one of weights, split into even and odd bytes by `SXTB16`; `SSUB16` subtracts the
+/// zero point from both halves (exact: int8 minus int8 is within ±255); `SMLABB`/`SMLATT`
+/// multiply-accumulate each half on its own. 12 instructions for 4 MACs instead of 16.
+#[inline(always)]
+pub fn dw_mac(r: &mut [i32; DW_GROUP], x: &[i8], w: &[i8], zp: i32) {
+    let zp2 = (zp as u16 as u32).wrapping_mul(0x0001_0001);
+    let (xw, ww) = (word_i8(x), word_i8(w));
+    let (x02, x13) = (ssub16(sxtb16(xw), zp2), ssub16(sxtb16_ror8(xw), zp2));
+    let (w02, w13) = (sxtb16(ww), sxtb16_ror8(ww));
+    r[0] = smlabb(x02, w02, r[0]);
+    r[1] = smlabb(x13, w13, r[1]);
+    r[2] = smlatt(x02, w02, r[2]);
+    r[3] = smlatt(x13, w13, r[3]);
+}
+
+/// Reads two i16 as one word (little-endian: the first in the low half).
+#[inline(always)]
+fn word_i16(c: &[i16]) -> u32 {
+    let c = &c[..2];
+    // SAFETY: `c` holds two i16, i.e. 4 readable bytes; the Cortex-M4 permits unaligned word
+    // loads (LDR), and `read_unaligned` makes no alignment assumption anyway.
+    unsafe { (c.as_ptr() as *const u32).read_unaligned() }
+}
+
+/// Reads four i8 as one word (little-endian: the first in the low byte).
+#[inline(always)]
+fn word_i8(c: &[i8]) -> u32 {
+    let c = &c[..4];
+    // SAFETY: `c` holds 4 readable bytes; unaligned word loads are allowed (see `word_i16`).
+    unsafe { (c.as_ptr() as *const u32).read_unaligned() }
+}
+
+/// Reorders each whole group of four activations to `(p0, p2, p1, p3)`, so that one word
+/// load gives the `(p0, p2)` pair `SMLAD` multiplies with `SXTB16(w)` and the next gives
+/// `(p1, p3)` for `SXTB16(w, ror 8)`: the repacking is paid once per vector instead of once
+/// per weight row. A trailing partial group stays in order (the scalar tail reads it).
+#[inline(always)]
+pub fn prepare(p: &mut [i16]) {
+    for g in p.chunks_exact_mut(4) {
+        g.swap(1, 2);
+    }
+}
+
+/// `Σ p[i] * w[i]` over a vector laid out by [`prepare`], for two rows at once (as many as
+/// the Cortex-M4's registers hold without spilling: 2 accumulators, 2 row cursors, the
+/// activation cursor and 4 temporaries).
+#[inline(always)]
+fn dot2(p: &[i16], w0: &[i8], w1: &[i8]) -> [i32; 2] {
+    let n = p.len();
+    let (w0, w1) = (&w0[..n], &w1[..n]);
+    let body = n - n % 4;
+    let (mut a0, mut a1) = (0i32, 0i32);
+    let groups = p[..body]
+        .chunks_exact(4)
+        .zip(w0[..body].chunks_exact(4))
+        .zip(w1[..body].chunks_exact(4));
+    for ((pc, c0), c1) in groups {
+        let (p02, p13) = (word_i16(&pc[..2]), word_i16(&pc[2..]));
+        let (x0, x1) = (word_i8(c0), word_i8(c1));
+        a0 = smlad(p13, sxtb16_ror8(x0), smlad(p02, sxtb16(x0), a0));
+        a1 = smlad(p13, sxtb16_ror8(x1), smlad(p02, sxtb16(x1), a1));
+    }
+    for i in body..n {
+        a0 = a0.wrapping_add(p[i] as i32 * w0[i] as i32);
+        a1 = a1.wrapping_add(p[i] as i32 * w1[i] as i32);
+    }
+    [a0, a1]
+}
+
+/// `super::dot2x2`: vectors `p[..n]` and `p[PAIR_OFFSET..][..n]` against rows `w0`, `w1`.
+/// Per 4 activations: 4 activation words, 2 weight words, 4 `SXTB16`, 8 `SMLAD` (16 MACs).
+#[inline(always)]
+pub fn dot2x2(p: &[i16], n: usize, w0: &[i8], w1: &[i8]) -> [i32; 4] {
+    use super::PAIR_OFFSET as OFF;
+    // The assembly below addresses the second vector as `#2048` (bytes) past the first.
+    const _: () = assert!(OFF * 2 == 2048);
+    let (pa, pb) = (&p[..n], &p[OFF..][..n]);
+    let (w0, w1) = (&w0[..n], &w1[..n]);
+    let body = n - n % 4;
+    let (mut a0, mut a1, mut b0, mut b1) = (0i32, 0i32, 0i32, 0i32);
+    let (mut pp, mut q0, mut q1) = (p.as_ptr(), w0.as_ptr(), w1.as_ptr());
+    for _ in 0..body / 4 {
+        // One group of 4 activations of both vectors against both rows, as one block so that
+        // only 3 temporaries are live (the compiler's own schedule spills): 22 instructions
+        // per 16 MACs, the pointers advanced by the post-indexed loads.
+        // SAFETY: the group reads i16 `i..i + 4` of `pa` (at `pp`) and of `pb` (at `pp` +
+        // 2 * OFF bytes, the same buffer `p`, which holds OFF + n i16) and bytes `i..i + 4` of
+        // `w0` and `w1`, with `i + 4 <= body <= n`, all slices `n` long; `pp` moves by 4 i16
+        // and `q0`, `q1` by 4 bytes per group. Unaligned LDR is allowed on the Cortex-M4.
+        // Register-only otherwise; SMLAD's Q flag is not read.
+        unsafe {
+            asm!(
+                "ldr {x}, [{q0}], #4",
+                "sxtb16 {lo}, {x}",
+                "sxtb16 {x}, {x}, ror #8",
+                "ldr {v}, [{p}]",
+                "smlad {a0}, {v}, {lo}, {a0}",
+                "ldr {v}, [{p}, #2048]",
+                "smlad {b0}, {v}, {lo}, {b0}",
+                "ldr {v}, [{p}, #4]",
+                "smlad {a0}, {v}, {x}, {a0}",
+                "ldr {v}, [{p}, #2052]",
+                "smlad {b0}, {v}, {x}, {b0}",
+                "ldr {x}, [{q1}], #4",
+                "sxtb16 {lo}, {x}",
+                "sxtb16 {x}, {x}, ror #8",
+                "ldr {v}, [{p}, #4]",
+                "smlad {a1}, {v}, {x}, {a1}",
+                "ldr {v}, [{p}, #2052]",
+                "smlad {b1}, {v}, {x}, {b1}",
+                "ldr {v}, [{p}, #2048]",
+                "smlad {b1}, {v}, {lo}, {b1}",
+                "ldr {v}, [{p}], #8",
+                "smlad {a1}, {v}, {lo}, {a1}",
+                p = inout(reg) pp,
+                q0 = inout(reg) q0,
+                q1 = inout(reg) q1,
+                a0 = inout(reg) a0,
+                a1 = inout(reg) a1,
+                b0 = inout(reg) b0,
+                b1 = inout(reg) b1,
+                x = out(reg) _,
+                lo = out(reg) _,
+                v = out(reg) _,
+                options(pure, readonly, nostack, preserves_flags)
+            );
+        }
+    }
+    for i in body..n {
+        a0 = a0.wrapping_add(pa[i] as i32 * w0[i] as i32);
+        a1 = a1.wrapping_add(pa[i] as i32 * w1[i] as i32);
+        b0 = b0.wrapping_add(pb[i] as i32 * w0[i] as i32);
+        b1 = b1.wrapping_add(pb[i] as i32 * w1[i] as i32);
+    }
+    [a0, a1, b0, b1]
+}
+
+/// Four dot products sharing `p` (laid out by [`prepare`]), as two passes of two rows.
+#[inline(always)]
+pub fn dot4(p: &[i16], w: [&[i8]; 4]) -> [i32; 4] {
+    let [a, b] = dot2(p, w[0], w[1]);
+    let [c, d] = dot2(p, w[2], w[3]);
+    [a, b, c, d]
+}
+
+/// One dot product over `p` (laid out by [`prepare`]).
+#[inline(always)]
+pub fn dot(p: &[i16], w: &[i8]) -> i32 {
+    let n = p.len();
+    let w = &w[..n];
+    let body = n - n % 4;
+    let mut a = 0i32;
+    for (pc, c) in p[..body].chunks_exact(4).zip(w[..body].chunks_exact(4)) {
+        let (p02, p13, x) = (word_i16(&pc[..2]), word_i16(&pc[2..]), word_i8(c));
+        a = smlad(p13, sxtb16_ror8(x), smlad(p02, sxtb16(x), a));
+    }
+    for i in body..n {
+        a = a.wrapping_add(p[i] as i32 * w[i] as i32);
+    }
+    a
+}

@@ -1,0 +1,144 @@
+//! int8 kernels (TFLite's scheme): the plain [`reference`] kernels, which define the bits, and
+//! the [`fast`] ones the policy runs, which must produce the same bits for every input (the
+//! property test `tests/kernels_match.rs` checks this over random shapes, values and
+//! quantization parameters).
+//!
+//! Accumulation is wrapping i32 arithmetic everywhere. Sums in real files never come near
+//! 2^31, but a file may be crafted to make them, and wrapping is what keeps every summation
+//! order (scalar, blocked, AVX2, SMLAD) bit-identical even then.
+//!
+//! Contract of every kernel: the slices are at least as long as the shape says (the policy
+//! only passes tensors and blobs whose lengths `model_format` validated). Each kernel asserts
+//! this once on entry, which also lets the compiler drop the bounds checks inside; a caller
+//! that breaks the contract gets that panic, never a wrong answer.
+
+pub mod dot;
+pub mod fast;
+pub mod reference;
+pub mod requant;
+
+/// Per-output-channel bias, Q31 multiplier and shift, borrowed from the policy file
+/// (`4 * C`, `4 * C` and `C` bytes: i32 LE, i32 LE, i8).
+#[derive(Clone, Copy, Debug)]
+pub struct ChannelQuant<'a> {
+    pub bias: &'a [u8],
+    pub multiplier: &'a [u8],
+    pub shift: &'a [u8],
+}
+
+impl<'a> ChannelQuant<'a> {
+    /// True when all three blobs hold at least `channels` entries.
+    pub fn covers(&self, channels: usize) -> bool {
+        self.bias.len() >= 4 * channels
+            && self.multiplier.len() >= 4 * channels
+            && self.shift.len() >= channels
+    }
+    /// `(bias, multiplier, shift)` of channel `c` (in range by [`Self::covers`]).
+    #[inline(always)]
+    pub fn get(&self, c: usize) -> (i32, i32, i32) {
+        (
+            model_format::le_i32(self.bias, c),
+            model_format::le_i32(self.multiplier, c),
+            self.shift[c] as i8 as i32,
+        )
+    }
+}
+
+/// Zero points and the fused-activation clamp of an int8-output op. All four are int8
+/// values (`-128..=127`, `min <= max`), as `model_format` validates; the kernels rely on it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct OutQuant {
+    pub in_zp: i32,
+    pub out_zp: i32,
+    pub min: i32,
+    pub max: i32,
+}
+
+/// Geometry of a window op over an HWC tensor. A 1-D convolution over `[T, C]` is the
+/// same op with `h = T`, `w = 1`, `kw = 1`, `pad_w = 0`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConvShape {
+    pub h: usize,
+    pub w: usize,
+    pub cin: usize,
+    pub ho: usize,
+    pub wo: usize,
+    pub cout: usize,
+    pub kh: usize,
+    pub kw: usize,
+    pub stride: usize,
+    pub pad_h: usize,
+    pub pad_w: usize,
+}
+
+impl ConvShape {
+    /// Input elements.
+    pub fn in_len(&self) -> usize {
+        self.h * self.w * self.cin
+    }
+    /// Output elements.
+    pub fn out_len(&self) -> usize {
+        self.ho * self.wo * self.cout
+    }
+    /// Weight elements of a dense convolution (`[cout][kh][kw][cin]`).
+    pub fn dense_weights(&self) -> usize {
+        self.cout * self.kh * self.kw * self.cin
+    }
+    /// Weight elements of a depthwise convolution (`[kh][kw][c]`).
+    pub fn depthwise_weights(&self) -> usize {
+        self.kh * self.kw * self.cout
+    }
+    /// The kernel rows `[lo, hi)` that land inside the input for output row `oy`: the
+    /// rest lie in the padding and contribute 0. A bound from the geometry, never the data.
+    #[inline(always)]
+    pub fn taps_y(&self, oy: usize) -> (usize, usize) {
+        taps(oy * self.stride, self.pad_h, self.kh, self.h)
+    }
+    /// The kernel columns `[lo, hi)` inside the input for output column `ox`.
+    #[inline(always)]
+    pub fn taps_x(&self, ox: usize) -> (usize, usize) {
+        taps(ox * self.stride, self.pad_w, self.kw, self.w)
+    }
+}
+
+/// Taps `k` in `[lo, hi)` with `0 <= start + k - pad < n`.
+#[inline(always)]
+fn taps(start: usize, pad: usize, k: usize, n: usize) -> (usize, usize) {
+    let lo = pad.saturating_sub(start).min(k);
+    // start + k - pad < n  <=>  k < n + pad - start
+    let hi = (n + pad).saturating_sub(start).min(k);
+    (lo, hi.max(lo))
+}
+
+/// The parameters of TFLite's int8 ADD (see `model_format::Op::Add`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AddParams {
+    pub a_zp: i32,
+    pub b_zp: i32,
+    pub out_zp: i32,
+    pub left_shift: u32,
+    pub a_multiplier: i32,
+    pub a_shift: i32,
+    pub b_multiplier: i32,
+    pub b_shift: i32,
+    pub out_multiplier: i32,
+    pub out_shift: i32,
+    pub min: i32,
+    pub max: i32,
+}
+
+/// Rescaling of one int8 value to another quantization (Concat's inputs, AvgPool's sum).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Rescale {
+    pub in_zp: i32,
+    pub out_zp: i32,
+    pub multiplier: i32,
+    pub shift: i32,
+}
+
+/// The signature shared by [`reference::conv`], [`fast::conv`] and the depthwise kernels.
+pub type ConvKernel = fn(&ConvShape, &[i8], &[i8], &ChannelQuant<'_>, &OutQuant, &mut [i8]);
+/// The signature of the int8-output fully connected kernels.
+pub type FcI8Kernel = fn(usize, usize, &[i8], &[i8], &ChannelQuant<'_>, &OutQuant, &mut [i8]);
+/// The signature of the int32-output fully connected kernels.
+pub type FcI32Kernel = fn(usize, usize, &[i8], &[i8], &ChannelQuant<'_>, i32, &mut [u8]);

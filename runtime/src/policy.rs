@@ -1,0 +1,303 @@
+//! [`Policy`]: load a validated file onto a caller-owned arena, then step it.
+
+use crate::actions::{ActionConfig, SteerState, MAX_ACTIONS};
+use crate::decision::Decision;
+use crate::error::Error;
+use crate::exec::{self, range, Kernels};
+use crate::quant::quantize_f32;
+use model_format::{PolicyFile, Tensor, TensorId};
+
+/// Frame height, width and channels `step` takes (SPEC §2: one 64x64 RGB BEV frame).
+pub const FRAME_SHAPE: [u16; 3] = [64, 64, 3];
+/// Bytes of one frame.
+pub const FRAME_BYTES: usize = 64 * 64 * 3;
+/// Scalars per step (SPEC §2), in `model_format::ScalarKind` order.
+pub const SCALARS: usize = 5;
+
+/// A loaded policy: the validated file, the arena its tensors live in, and the steering
+/// state its masks depend on.
+///
+/// Memory is the arena the caller passes (at least [`Policy::arena_bytes`]); nothing is
+/// allocated. Each `step` costs the same for every input: every loop bound comes from the
+/// file, never from the data (the first step of an episode copies the latent into every
+/// history row instead of one, a few hundred bytes more).
+pub struct Policy<'a> {
+    file: PolicyFile<'a>,
+    arena: &'a mut [u8],
+    config: ActionConfig,
+    state: SteerState,
+    /// The next step is the first of an episode: fill the whole history.
+    fresh: bool,
+    kernels: Kernels,
+    /// Byte ranges of the io tensors, checked against the arena in `new`.
+    frame: (usize, usize),
+    latent: (usize, usize),
+    history: (usize, usize),
+    scalars: (usize, usize),
+    logits: (usize, usize),
+    value: (usize, usize),
+}
+
+impl<'a> Policy<'a> {
+    /// Bytes of arena the file needs (validates the file).
+    pub fn arena_bytes(file: &[u8]) -> Result<usize, Error> {
+        Ok(PolicyFile::parse(file)?.header.arena_bytes as usize)
+    }
+
+    /// Validates `file` and prepares it to run in `arena`. Every check happens here: a file
+    /// or arena that passes can be stepped forever without an error or a panic.
+    pub fn new(file: &'a [u8], arena: &'a mut [u8]) -> Result<Policy<'a>, Error> {
+        let pf = PolicyFile::parse(file)?;
+        let h = pf.header;
+        let id = h.action_space.config;
+        let config = ActionConfig::from_id(id).ok_or(Error::UnknownActionConfig { id })?;
+        if h.action_space.actions as usize != config.action_count() {
+            return Err(Error::ActionCountMismatch {
+                config: config.label(),
+                file: h.action_space.actions,
+                expected: config.action_count() as u16,
+            });
+        }
+        if h.action_space.steer_count as usize != config.steer_count() {
+            return Err(Error::SteerCountMismatch {
+                config: config.label(),
+                file: h.action_space.steer_count,
+                expected: config.steer_count() as u8,
+            });
+        }
+        let o = h.observation;
+        let found = [o.frame_height, o.frame_width, o.frame_channels];
+        if found != FRAME_SHAPE {
+            return Err(Error::FrameShape {
+                expected: FRAME_SHAPE,
+                found,
+            });
+        }
+        let needed = h.arena_bytes;
+        if arena.len() < needed as usize {
+            return Err(Error::ArenaTooSmall {
+                needed,
+                available: arena.len(),
+            });
+        }
+        let arena = &mut arena[..needed as usize];
+        let io = h.io;
+        let r = |id: TensorId| io_range(pf.tensors(), id, needed);
+        let (frame, latent, history) = (r(io.frame)?, r(io.latent)?, r(io.history)?);
+        let (scalars, logits, value) = (r(io.scalars)?, r(io.logits)?, r(io.value)?);
+        // The history persists across steps; start it (and everything else) from zeros so
+        // that a policy's bytes never depend on what the caller's buffer held.
+        arena.fill(0);
+        Ok(Policy {
+            file: pf,
+            arena,
+            config,
+            state: config.initial_state(),
+            fresh: true,
+            kernels: Kernels::Fast,
+            frame,
+            latent,
+            history,
+            scalars,
+            logits,
+            value,
+        })
+    }
+
+    /// Starts a new episode: steering back to 0.0, and the next frame fills the history.
+    pub fn reset(&mut self) {
+        self.state = self.config.initial_state();
+        self.fresh = true;
+    }
+
+    /// The action-space configuration of the file.
+    pub fn config(&self) -> ActionConfig {
+        self.config
+    }
+
+    /// The validated file.
+    pub fn file(&self) -> &PolicyFile<'a> {
+        &self.file
+    }
+
+    /// The steering state the next mask is computed from.
+    pub fn steer_state(&self) -> SteerState {
+        self.state
+    }
+
+    /// Overrides the steering state (a caller resuming mid-episode, or a test). Values
+    /// outside the configuration's range are clamped into it.
+    pub fn set_steer_state(&mut self, s: SteerState) {
+        let (lo, hi) = self.config.steer_range();
+        self.state = SteerState {
+            steer_tenths: s.steer_tenths.clamp(lo, hi),
+        };
+    }
+
+    /// The bytes of tensor `id` in the arena as the last step left them (the history, the
+    /// latent, ... : for logs, debugging and tests). `None` for an unknown id.
+    pub fn tensor_bytes(&self, id: TensorId) -> Option<&[u8]> {
+        let t = self.file.tensors().get(id as usize)?;
+        let (s, e) = range(t);
+        self.arena.get(s..e)
+    }
+
+    /// Chooses the kernel implementation (the optimised ones by default; both give the same
+    /// bits, the reference ones are there to show it).
+    pub fn set_kernels(&mut self, k: Kernels) {
+        self.kernels = k;
+    }
+
+    /// One control step: encode `frame`, push its latent into the history, quantize
+    /// `scalars` (in `ScalarKind` order: throttle, speed, steer, lane offset, heading; see
+    /// [`quantize_f32`] for NaN and infinities), run the head, and choose the best valid
+    /// action (ties to the lowest index). Updates the steering state.
+    ///
+    /// History: rows are oldest first. On the first step after `new` or `reset` every row
+    /// gets the new latent (SPEC's frame stack repeats the first frame at episode start, as
+    /// gymnasium's `FrameStack` does); afterwards rows shift up by one and the newest latent
+    /// goes in the last row (a fixed-cost copy of `(stack - 1) * D` bytes).
+    pub fn step(&mut self, frame: &[u8; FRAME_BYTES], scalars: &[f32; SCALARS]) -> Decision {
+        self.step_observed(frame, scalars, |_| {})
+    }
+
+    /// [`Policy::step`], calling `after_op(i)` after op `i` runs (per-op timing on a device
+    /// or in a bench; the hook sees nothing of the arena).
+    pub fn step_observed(
+        &mut self,
+        frame: &[u8; FRAME_BYTES],
+        scalars: &[f32; SCALARS],
+        mut after_op: impl FnMut(usize),
+    ) -> Decision {
+        let enc = self.file.header.io.encoder_ops as usize;
+        // (1) The frame: q = u8 - 128 (scale 1/255, zero point -128).
+        if let Some(dst) = self.arena.get_mut(self.frame.0..self.frame.1) {
+            for (d, &s) in dst.iter_mut().zip(frame.iter()) {
+                *d = s ^ 0x80;
+            }
+        }
+        // (2) The encoder.
+        self.run_ops(0, enc, &mut after_op);
+        // (3) The history.
+        self.push_latent();
+        // (4) The scalars, placed in the file's order.
+        let sc = self.tensor(self.file.header.io.scalars);
+        let order = self.file.header.observation.scalar_order;
+        if let Some(dst) = self.arena.get_mut(self.scalars.0..self.scalars.1) {
+            for (d, &kind) in dst.iter_mut().zip(order.iter()) {
+                let x = scalars.get(kind as usize).copied().unwrap_or(f32::NAN);
+                *d = quantize_f32(x, sc.scale, sc.zero_point) as u8;
+            }
+        }
+        // (5) The head.
+        self.run_ops(enc, self.file.header.op_count as usize, &mut after_op);
+        // (6) Masked argmax and the steering update.
+        self.decide()
+    }
+
+    fn tensor(&self, id: TensorId) -> Tensor {
+        // In range: `new` resolved every io id through `io_range`.
+        self.file
+            .tensors()
+            .get(id as usize)
+            .copied()
+            .unwrap_or(EMPTY)
+    }
+
+    fn run_ops(&mut self, from: usize, to: usize, after_op: &mut impl FnMut(usize)) {
+        let slots = self.file.op_slots();
+        for (i, op) in slots.iter().enumerate().take(to).skip(from) {
+            if let Some(op) = op {
+                exec::run(op, self.file.tensors(), self.arena, self.kernels);
+            }
+            after_op(i);
+        }
+    }
+
+    fn push_latent(&mut self) {
+        let (l0, l1) = self.latent;
+        let (h0, h1) = self.history;
+        let d = l1 - l0;
+        if d == 0 || h1 - h0 < d {
+            return;
+        }
+        if self.fresh {
+            let mut row = h0;
+            while row + d <= h1 {
+                self.arena.copy_within(l0..l1, row);
+                row += d;
+            }
+            self.fresh = false;
+        } else {
+            self.arena.copy_within(h0 + d..h1, h0);
+            self.arena.copy_within(l0..l1, h1 - d);
+        }
+    }
+
+    fn read_i32(&self, at: usize) -> i32 {
+        match self.arena.get(at..at + 4) {
+            Some(b) => i32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+            None => 0,
+        }
+    }
+
+    fn decide(&mut self) -> Decision {
+        let mask = self.config.mask(self.state);
+        let n = (mask.len as usize).min(MAX_ACTIONS);
+        let mut logits = [0i32; MAX_ACTIONS];
+        for (a, l) in logits.iter_mut().enumerate().take(n) {
+            *l = self.read_i32(self.logits.0 + 4 * a);
+        }
+        // Ties go to the lowest index: only a strictly greater logit replaces the best.
+        // The mask is never all-false, so `best` is always a valid action.
+        let mut best: Option<usize> = None;
+        for a in 0..n {
+            if mask.valid[a] && best.is_none_or(|b| logits[a] > logits[b]) {
+                best = Some(a);
+            }
+        }
+        let action = best.unwrap_or(0);
+        let (d, next) = self.config.apply(self.state, action);
+        self.state = next;
+        let value = self.read_i32(self.value.0);
+        Decision {
+            action: action as u8,
+            steer_tenths: d.steer_tenths,
+            throttle_milli: d.throttle_milli,
+            steer: d.steer(),
+            throttle: d.throttle(),
+            mask,
+            logits,
+            logits_len: n as u8,
+            value,
+            value_scale: self.tensor(self.file.header.io.value).scale,
+        }
+    }
+}
+
+const EMPTY: Tensor = Tensor {
+    shape: [0; 3],
+    rank: 0,
+    dtype: model_format::DType::I8,
+    scale: 1.0,
+    zero_point: 0,
+    offset: 0,
+};
+
+fn io_range(tensors: &[Tensor], id: TensorId, arena: u32) -> Result<(usize, usize), Error> {
+    let t = tensors
+        .get(id as usize)
+        .ok_or(Error::Format(model_format::FormatError::BadIo {
+            reason: "an io tensor id is past the tensor table",
+        }))?;
+    let (s, e) = range(t);
+    if e > arena as usize {
+        return Err(Error::IoOutsideArena {
+            tensor: id,
+            start: s as u64,
+            end: e as u64,
+            arena,
+        });
+    }
+    Ok((s, e))
+}

@@ -1,0 +1,422 @@
+//! The graph builder behind `testgraph`: a fixed-seed generator, owned blobs, and [`Graph`],
+//! which adds ops with quantization chosen so activations keep a useful spread.
+
+extern crate std;
+use std::vec::Vec;
+
+use model_format::{Clamp, DType, Header, Op, Requant, Tensor, Weights, MAX_CONCAT};
+use runtime::quant::quantize_multiplier;
+
+/// SplitMix64: tiny, seeded, the same stream on every platform.
+#[derive(Clone, Debug)]
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in `[lo, hi]`.
+    pub fn range(&mut self, lo: i64, hi: i64) -> i64 {
+        lo + (self.next_u64() % (hi - lo + 1) as u64) as i64
+    }
+    /// Uniform in `[0, 1)`.
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// A weighted layer's blobs, owned until the file is encoded.
+struct Blobs {
+    weights: Vec<u8>,
+    bias: Vec<u8>,
+    multiplier: Vec<u8>,
+    shift: Vec<u8>,
+}
+
+impl Blobs {
+    fn borrow(&self) -> Weights<'_> {
+        Weights {
+            weights: &self.weights,
+            requant: Requant {
+                bias: &self.bias,
+                multiplier: &self.multiplier,
+                shift: &self.shift,
+            },
+        }
+    }
+}
+
+/// An op whose blobs are owned.
+enum Spec {
+    Conv {
+        input: u16,
+        output: u16,
+        k: u8,
+        stride: u8,
+        pad: u8,
+        act: Clamp,
+        dw: bool,
+        b: Blobs,
+    },
+    Fc {
+        input: u16,
+        output: u16,
+        act: Clamp,
+        b: Blobs,
+    },
+    Conv1d {
+        input: u16,
+        output: u16,
+        k: u8,
+        pad: u8,
+        act: Clamp,
+        b: Blobs,
+    },
+    Lut {
+        input: u16,
+        output: u16,
+        table: Vec<u8>,
+    },
+    Plain(Op<'static>),
+}
+
+impl Spec {
+    fn op(&self) -> Op<'_> {
+        match self {
+            Spec::Conv {
+                input,
+                output,
+                k,
+                stride,
+                pad,
+                act,
+                dw,
+                b,
+            } => {
+                let (input, output, kernel, stride, pad, act) =
+                    (*input, *output, *k, *stride, *pad, *act);
+                if *dw {
+                    Op::DepthwiseConv2d {
+                        input,
+                        output,
+                        kernel,
+                        stride,
+                        pad,
+                        act,
+                        params: b.borrow(),
+                    }
+                } else {
+                    Op::Conv2d {
+                        input,
+                        output,
+                        kernel,
+                        stride,
+                        pad,
+                        act,
+                        params: b.borrow(),
+                    }
+                }
+            }
+            Spec::Fc {
+                input,
+                output,
+                act,
+                b,
+            } => Op::FullyConnected {
+                input: *input,
+                output: *output,
+                act: *act,
+                params: b.borrow(),
+            },
+            Spec::Conv1d {
+                input,
+                output,
+                k,
+                pad,
+                act,
+                b,
+            } => Op::Conv1d {
+                input: *input,
+                output: *output,
+                kernel: *k,
+                pad: *pad,
+                act: *act,
+                params: b.borrow(),
+            },
+            Spec::Lut {
+                input,
+                output,
+                table,
+            } => Op::Lut {
+                input: *input,
+                output: *output,
+                table,
+            },
+            Spec::Plain(op) => *op,
+        }
+    }
+}
+
+/// Builds a graph op by op, choosing quantization so activations keep a useful spread.
+pub struct Graph {
+    pub rng: Rng,
+    tensors: Vec<Tensor>,
+    specs: Vec<Spec>,
+}
+
+/// The clamp of a fused ReLU for an output zero point.
+pub fn relu(zp: i32) -> Clamp {
+    Clamp {
+        min: zp.clamp(-128, 127) as i8,
+        max: 127,
+    }
+}
+
+impl Graph {
+    pub fn new(seed: u64) -> Graph {
+        Graph {
+            rng: Rng(seed),
+            tensors: Vec::new(),
+            specs: Vec::new(),
+        }
+    }
+
+    /// A new int8 (or int32) tensor; returns its id.
+    pub fn tensor(&mut self, dims: &[u16], dtype: DType, scale: f32, zero_point: i32) -> u16 {
+        let mut shape = [0u16; 3];
+        shape[..dims.len()].copy_from_slice(dims);
+        self.tensors.push(Tensor {
+            shape,
+            rank: dims.len() as u8,
+            dtype,
+            scale,
+            zero_point,
+            offset: 0,
+        });
+        (self.tensors.len() - 1) as u16
+    }
+
+    /// An int8 activation with a random small zero point.
+    pub fn act(&mut self, dims: &[u16]) -> u16 {
+        let zp = self.rng.range(-20, 20) as i32;
+        self.tensor(dims, DType::I8, 0.05, zp)
+    }
+
+    fn dims(&self, t: u16) -> [u16; 3] {
+        self.tensors[t as usize].shape
+    }
+
+    /// Random weights `[-127, 127]`, biases, and per-channel multipliers that map an
+    /// accumulator over `fan_in` terms to about ±40 output codes.
+    fn blobs(&mut self, n_weights: usize, channels: usize, fan_in: usize) -> Blobs {
+        let weights = (0..n_weights)
+            .map(|_| self.rng.range(-127, 127) as i8 as u8)
+            .collect();
+        let spread = (fan_in as f64).sqrt() * 73.0 * 30.0;
+        let (mut bias, mut multiplier, mut shift) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..channels {
+            let b = self.rng.range(-(spread as i64) / 4, spread as i64 / 4) as i32;
+            let (m, s) = quantize_multiplier(40.0 / spread * (0.5 + 1.5 * self.rng.unit()));
+            bias.extend_from_slice(&b.to_le_bytes());
+            multiplier.extend_from_slice(&m.to_le_bytes());
+            shift.push(s as u8);
+        }
+        Blobs {
+            weights,
+            bias,
+            multiplier,
+            shift,
+        }
+    }
+
+    /// Conv2d (`dw = false`) or depthwise (`dw = true`), `k x k`, `pad = k / 2`.
+    pub fn conv(
+        &mut self,
+        input: u16,
+        cout: u16,
+        k: u8,
+        stride: u8,
+        dw: bool,
+        relu_act: bool,
+    ) -> u16 {
+        let [h, w, cin] = self.dims(input);
+        let pad = k / 2;
+        let out_len = |n: u16| (n as usize + 2 * pad as usize - k as usize) / stride as usize + 1;
+        let cout = if dw { cin } else { cout };
+        let out = self.act(&[out_len(h) as u16, out_len(w) as u16, cout]);
+        let k2 = (k as usize).pow(2);
+        let (nw, fan) = if dw {
+            (k2 * cout as usize, k2)
+        } else {
+            (k2 * cin as usize * cout as usize, k2 * cin as usize)
+        };
+        let b = self.blobs(nw, cout as usize, fan);
+        let act = if relu_act {
+            relu(self.tensors[out as usize].zero_point)
+        } else {
+            Clamp::NONE
+        };
+        self.specs.push(Spec::Conv {
+            input,
+            output: out,
+            k,
+            stride,
+            pad,
+            act,
+            dw,
+            b,
+        });
+        out
+    }
+
+    /// Fully connected to `cout`, int8 (`relu` or none) or int32 (`output` given).
+    pub fn fc(&mut self, input: u16, cout: u16, relu_act: bool) -> u16 {
+        let out = self.act(&[cout]);
+        self.fc_into(input, out, relu_act);
+        out
+    }
+
+    /// Fully connected into an existing tensor (the latent, the logits, the value).
+    pub fn fc_into(&mut self, input: u16, out: u16, relu_act: bool) {
+        let n: u64 = self.tensors[input as usize].elements();
+        let cout = self.tensors[out as usize].shape[0] as usize;
+        let b = self.blobs(n as usize * cout, cout, n as usize);
+        let t = self.tensors[out as usize];
+        let act = if relu_act && t.dtype == DType::I8 {
+            relu(t.zero_point)
+        } else {
+            Clamp::NONE
+        };
+        self.specs.push(Spec::Fc {
+            input,
+            output: out,
+            act,
+            b,
+        });
+    }
+
+    pub fn conv1d(&mut self, input: u16, cout: u16, k: u8, pad: u8) -> u16 {
+        let [t, cin, _] = self.dims(input);
+        let out = self.act(&[t + 2 * pad as u16 + 1 - k as u16, cout]);
+        let b = self.blobs(
+            cout as usize * k as usize * cin as usize,
+            cout as usize,
+            k as usize * cin as usize,
+        );
+        let act = relu(self.tensors[out as usize].zero_point);
+        self.specs.push(Spec::Conv1d {
+            input,
+            output: out,
+            k,
+            pad,
+            act,
+            b,
+        });
+        out
+    }
+
+    /// A rescaling multiplier near `real` (jittered), as Q31 and shift.
+    fn mult(&mut self, real: f64) -> (i32, i8) {
+        quantize_multiplier(real * (0.8 + 0.4 * self.rng.unit()))
+    }
+
+    /// Residual add with TFLite-style parameters (left shift 20).
+    pub fn add(&mut self, a: u16, b: u16, relu_act: bool) -> u16 {
+        let dims = self.dims(a);
+        let rank = self.tensors[a as usize].rank as usize;
+        let out = self.act(&dims[..rank]);
+        let (am, ash) = self.mult(0.5 / (1 << 20) as f64 * 2.0f64.powi(20));
+        let (bm, bsh) = self.mult(0.5);
+        let (om, osh) = self.mult(1.0 / (1 << 20) as f64 * 2.0);
+        let act = if relu_act {
+            relu(self.tensors[out as usize].zero_point)
+        } else {
+            Clamp::NONE
+        };
+        self.specs.push(Spec::Plain(Op::Add {
+            a,
+            b,
+            output: out,
+            left_shift: 20,
+            a_multiplier: am,
+            a_shift: ash,
+            b_multiplier: bm,
+            b_shift: bsh,
+            out_multiplier: om,
+            out_shift: osh,
+            act,
+        }));
+        out
+    }
+
+    /// A hard-swish-like table (any 256 bytes would do; this one is smooth).
+    pub fn lut(&mut self, input: u16) -> u16 {
+        let dims = self.dims(input);
+        let rank = self.tensors[input as usize].rank as usize;
+        let out = self.act(&dims[..rank]);
+        let table = (0..256)
+            .map(|i| {
+                let x = (i as f64 - 128.0) / 32.0;
+                let hs = x * (x + 3.0).clamp(0.0, 6.0) / 6.0;
+                (hs * 32.0).round().clamp(-128.0, 127.0) as i8 as u8
+            })
+            .collect();
+        self.specs.push(Spec::Lut {
+            input,
+            output: out,
+            table,
+        });
+        out
+    }
+
+    pub fn avg_pool(&mut self, input: u16) -> u16 {
+        let t = self.tensors[input as usize];
+        let rows = t.elements() / t.channels() as u64;
+        let out = self.act(&[t.channels()]);
+        let (multiplier, shift) = self.mult(1.5 / rows as f64);
+        self.specs.push(Spec::Plain(Op::AvgPool {
+            input,
+            output: out,
+            multiplier,
+            shift,
+        }));
+        out
+    }
+
+    pub fn concat(&mut self, parts: &[u16]) -> u16 {
+        let c: u16 = parts
+            .iter()
+            .map(|p| self.tensors[*p as usize].channels())
+            .sum();
+        let out = self.act(&[c]);
+        let (mut inputs, mut multipliers, mut shifts) =
+            ([0u16; MAX_CONCAT], [0i32; MAX_CONCAT], [0i8; MAX_CONCAT]);
+        for (k, p) in parts.iter().enumerate() {
+            inputs[k] = *p;
+            (multipliers[k], shifts[k]) = self.mult(1.0);
+        }
+        self.specs.push(Spec::Plain(Op::Concat {
+            inputs,
+            count: parts.len() as u8,
+            output: out,
+            multipliers,
+            shifts,
+        }));
+        out
+    }
+
+    /// Encodes the file (plans the arena, counts MACs, validates).
+    pub fn finish(mut self, header: Header<'_>) -> Vec<u8> {
+        let ops: Vec<Op<'_>> = self.specs.iter().map(Spec::op).collect();
+        model_format::build(header, &mut self.tensors, &ops).expect("test graph must validate")
+    }
+
+    /// Ops added so far (to mark the end of the encoder).
+    pub fn op_count(&self) -> u16 {
+        self.specs.len() as u16
+    }
+}

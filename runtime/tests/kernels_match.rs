@@ -1,0 +1,350 @@
+//! The optimised kernels give the reference kernels' bits, always: one property-test macro
+//! over random shapes, values and quantization parameters (rounding edges included: extreme
+//! multipliers and shifts, biases near i32::MIN/MAX so sums wrap, every clamp).
+mod support;
+
+use proptest::prelude::*;
+use runtime::kernels::{
+    fast, reference, AddParams, ChannelQuant, ConvKernel, ConvShape, FcI32Kernel, FcI8Kernel,
+    OutQuant,
+};
+use support::testgraph::Rng;
+
+/// Per-channel blobs: mostly realistic multipliers and shifts, sometimes the extremes.
+struct Quant {
+    bias: Vec<u8>,
+    mult: Vec<u8>,
+    shift: Vec<u8>,
+}
+
+impl Quant {
+    /// Realistic parameters map an accumulator over `fan_in` terms onto about ±60 codes, so
+    /// an off-by-one in any sum shows in the output; one channel in eight gets an extreme
+    /// bias (sums wrap), multiplier or shift instead.
+    fn new(rng: &mut Rng, c: usize, fan_in: usize) -> Quant {
+        let (mut bias, mut mult, mut shift) = (vec![], vec![], vec![]);
+        let spread = (fan_in as f64).sqrt() * 75.0 * 75.0;
+        for _ in 0..c {
+            let (mut m, mut s) =
+                runtime::quant::quantize_multiplier(60.0 / spread * (0.25 + rng.unit()));
+            let mut b = rng.range(-(spread as i64), spread as i64) as i32;
+            match rng.range(0, 15) {
+                0 => b = i32::MAX - rng.range(0, 1000) as i32,
+                1 => b = i32::MIN + rng.range(0, 1000) as i32,
+                2 => m = i32::MAX,
+                3 => m = rng.range(0, 3) as i32,
+                4 => s = rng.range(-31, 30) as i8,
+                6 | 7 => s = 0, // no right shift: the SIMD paths special-case it
+                // Invalid in a file (validation refuses it), defined for the kernels.
+                5 => m = -(rng.range(1, i32::MAX as i64) as i32),
+                _ => {}
+            }
+            bias.extend_from_slice(&b.to_le_bytes());
+            mult.extend_from_slice(&m.to_le_bytes());
+            shift.push(s as u8);
+        }
+        Quant { bias, mult, shift }
+    }
+    fn q(&self) -> ChannelQuant<'_> {
+        ChannelQuant {
+            bias: &self.bias,
+            multiplier: &self.mult,
+            shift: &self.shift,
+        }
+    }
+}
+
+fn bytes(rng: &mut Rng, n: usize) -> Vec<i8> {
+    (0..n).map(|_| rng.range(-128, 127) as i8).collect()
+}
+
+fn out_quant(rng: &mut Rng) -> OutQuant {
+    let (a, b) = (rng.range(-128, 127) as i32, rng.range(-128, 127) as i32);
+    let (min, max) = match rng.range(0, 3) {
+        0 => (a.min(b), a.max(b)),
+        1 => (b.clamp(-128, 127), 127), // ReLU at the zero point
+        _ => (-128, 127),
+    };
+    OutQuant {
+        in_zp: rng.range(-128, 127) as i32,
+        out_zp: rng.range(-128, 127) as i32,
+        min,
+        max,
+    }
+}
+
+/// A convolution case: geometry from proptest, contents from a seed.
+#[derive(Debug, Clone)]
+struct Conv {
+    s: ConvShape,
+    seed: u64,
+}
+
+fn conv_case(depthwise: bool, one_d: bool) -> impl Strategy<Value = Conv> {
+    (
+        1usize..10,
+        1usize..10,
+        1usize..40,
+        1usize..24,
+        prop::sample::select(vec![1usize, 2, 3, 5]),
+        1usize..4,
+        0usize..5,
+        any::<u64>(),
+    )
+        .prop_filter_map(
+            "window must fit",
+            move |(h, w, cin, cout, k, stride, pad, seed)| {
+                let (w, kw, stride, pad_w) = if one_d {
+                    (1, 1, 1, 0)
+                } else {
+                    (w, k, stride, pad % k)
+                };
+                let pad_h = pad % k;
+                if h + 2 * pad_h < k || w + 2 * pad_w < kw {
+                    return None;
+                }
+                let cout = if depthwise { cin } else { cout };
+                let ho = (h + 2 * pad_h - k) / stride + 1;
+                let wo = (w + 2 * pad_w - kw) / stride + 1;
+                let s = ConvShape {
+                    h,
+                    w,
+                    cin,
+                    ho,
+                    wo,
+                    cout,
+                    kh: k,
+                    kw,
+                    stride,
+                    pad_h,
+                    pad_w,
+                };
+                Some(Conv { s, seed })
+            },
+        )
+}
+
+/// Runs `kernel` on a case's data and returns the output.
+fn run_conv(c: &Conv, depthwise: bool, kernel: ConvKernel) -> Vec<i8> {
+    let mut rng = Rng(c.seed);
+    let s = &c.s;
+    let x = bytes(&mut rng, s.in_len());
+    let w = bytes(
+        &mut rng,
+        if depthwise {
+            s.depthwise_weights()
+        } else {
+            s.dense_weights()
+        },
+    );
+    let fan = if depthwise {
+        s.kh * s.kw
+    } else {
+        s.kh * s.kw * s.cin
+    };
+    let q = Quant::new(&mut rng, s.cout, fan);
+    let oq = out_quant(&mut rng);
+    let mut out = vec![0i8; s.out_len()];
+    kernel(s, &x, &w, &q.q(), &oq, &mut out);
+    out
+}
+
+#[derive(Debug, Clone)]
+struct Fc {
+    n: usize,
+    cout: usize,
+    seed: u64,
+}
+
+fn fc_case() -> impl Strategy<Value = Fc> {
+    // Up to past CHUNK (512 inputs) and ACC (256 outputs), so both blockings are crossed.
+    (
+        prop_oneof![1usize..40, 500usize..1100],
+        prop_oneof![1usize..20, 250usize..270],
+        any::<u64>(),
+    )
+        .prop_map(|(n, cout, seed)| Fc { n, cout, seed })
+}
+
+fn fc_data(c: &Fc) -> (Vec<i8>, Vec<i8>, Quant, OutQuant) {
+    let mut rng = Rng(c.seed);
+    let x = bytes(&mut rng, c.n);
+    let w = bytes(&mut rng, c.n * c.cout);
+    let q = Quant::new(&mut rng, c.cout, c.n);
+    (x, w, q, out_quant(&mut rng))
+}
+
+fn run_fc_i8(c: &Fc, k: FcI8Kernel) -> Vec<i8> {
+    let (x, w, q, oq) = fc_data(c);
+    let mut out = vec![0i8; c.cout];
+    k(c.n, c.cout, &x, &w, &q.q(), &oq, &mut out);
+    out
+}
+
+fn run_fc_i32(c: &Fc, k: FcI32Kernel) -> Vec<u8> {
+    let (x, w, q, oq) = fc_data(c);
+    let mut out = vec![0u8; 4 * c.cout];
+    k(c.n, c.cout, &x, &w, &q.q(), oq.in_zp, &mut out);
+    out
+}
+
+#[derive(Debug, Clone)]
+struct Add {
+    len: usize,
+    seed: u64,
+}
+
+fn add_case() -> impl Strategy<Value = Add> {
+    (1usize..300, any::<u64>()).prop_map(|(len, seed)| Add { len, seed })
+}
+
+/// A multiplier and shift: mostly realistic (TFLite's ADD: inputs rescaled by at most 1/2
+/// after the left shift, the output by about 2^-20), sometimes any value at all.
+fn add_mult(rng: &mut Rng, real: f64) -> (i32, i32) {
+    let (m, s) = runtime::quant::quantize_multiplier(real * (0.5 + rng.unit()));
+    match rng.range(0, 10) {
+        0 => (
+            rng.range(i32::MIN as i64, i32::MAX as i64) as i32,
+            rng.range(-40, 35) as i32,
+        ),
+        1 => (i32::MAX, s as i32),
+        2 => (m, rng.range(-3, 2) as i32),
+        _ => (m, s as i32),
+    }
+}
+
+fn run_add(c: &Add, k: fn(&AddParams, &[i8], &[i8], &mut [i8])) -> Vec<i8> {
+    let mut rng = Rng(c.seed);
+    let (a, b) = (bytes(&mut rng, c.len), bytes(&mut rng, c.len));
+    let oq = out_quant(&mut rng);
+    let left_shift = match rng.range(0, 6) {
+        0 => rng.range(0, 40) as u32,
+        _ => 20,
+    };
+    let (a_multiplier, a_shift) = add_mult(&mut rng, 0.5);
+    let (b_multiplier, b_shift) = add_mult(&mut rng, 0.25);
+    let (out_multiplier, out_shift) = add_mult(&mut rng, 2.0 / (1 << 20) as f64);
+    let p = AddParams {
+        a_zp: rng.range(-128, 127) as i32,
+        b_zp: rng.range(-128, 127) as i32,
+        out_zp: oq.out_zp,
+        left_shift,
+        a_multiplier,
+        a_shift,
+        b_multiplier,
+        b_shift,
+        out_multiplier,
+        out_shift,
+        min: oq.min,
+        max: oq.max,
+    };
+    let mut out = vec![0i8; c.len];
+    k(&p, &a, &b, &mut out);
+    out
+}
+
+/// The one macro: for every case of `$strategy`, the fast kernel's output equals the
+/// reference kernel's, bit for bit.
+macro_rules! same_bits {
+    ($($name:ident: $strategy:expr => |$case:ident| $reference:expr, $fast:expr;)*) => {
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(160))]
+            $(
+                #[test]
+                fn $name($case in $strategy) {
+                    let r = $reference;
+                    let f = $fast;
+                    prop_assert_eq!(r, f);
+                }
+            )*
+        }
+    };
+}
+
+same_bits! {
+    conv2d: conv_case(false, false) => |c| run_conv(&c, false, reference::conv), run_conv(&c, false, fast::conv);
+    depthwise: conv_case(true, false) => |c| run_conv(&c, true, reference::depthwise), run_conv(&c, true, fast::depthwise);
+    conv1d: conv_case(false, true) => |c| run_conv(&c, false, reference::conv), run_conv(&c, false, fast::conv);
+    fc_i8: fc_case() => |c| run_fc_i8(&c, reference::fc_i8), run_fc_i8(&c, fast::fc_i8);
+    fc_i32: fc_case() => |c| run_fc_i32(&c, reference::fc_i32), run_fc_i32(&c, fast::fc_i32);
+    add: add_case() => |c| run_add(&c, reference::add), run_add(&c, fast::add);
+}
+
+/// Wide channels (past the depthwise block of 64) and a pointwise layer with many inputs.
+#[test]
+fn wide_channels_match() {
+    for (seed, dw, cin, cout) in [
+        (1u64, true, 140usize, 140usize),
+        (2, false, 300, 37),
+        (3, false, 64, 8),
+    ] {
+        let s = ConvShape {
+            h: 3,
+            w: 4,
+            cin,
+            ho: if dw { 2 } else { 3 },
+            wo: if dw { 2 } else { 4 },
+            cout,
+            kh: if dw { 3 } else { 1 },
+            kw: if dw { 3 } else { 1 },
+            stride: if dw { 2 } else { 1 },
+            pad_h: if dw { 1 } else { 0 },
+            pad_w: if dw { 1 } else { 0 },
+        };
+        let c = Conv { s, seed };
+        if dw {
+            assert_eq!(
+                run_conv(&c, true, reference::depthwise),
+                run_conv(&c, true, fast::depthwise)
+            );
+        } else {
+            assert_eq!(
+                run_conv(&c, false, reference::conv),
+                run_conv(&c, false, fast::conv)
+            );
+        }
+    }
+    // A 3x3 layer too wide for the x86 transposed-weights path (576 x 40): its pixel pairs
+    // go through the pair path (the Cortex-M4's for every windowed layer), an odd last
+    // column alone, and the padding on every side.
+    let s = ConvShape {
+        h: 5,
+        w: 5,
+        cin: 64,
+        ho: 5,
+        wo: 5,
+        cout: 40,
+        kh: 3,
+        kw: 3,
+        stride: 1,
+        pad_h: 1,
+        pad_w: 1,
+    };
+    for seed in 10..14 {
+        let c = Conv { s, seed };
+        assert_eq!(
+            run_conv(&c, false, reference::conv),
+            run_conv(&c, false, fast::conv)
+        );
+    }
+    // A receptive field larger than the fast kernel's patch takes the reference path.
+    let s = ConvShape {
+        h: 3,
+        w: 3,
+        cin: 300,
+        ho: 1,
+        wo: 1,
+        cout: 3,
+        kh: 3,
+        kw: 3,
+        stride: 1,
+        pad_h: 0,
+        pad_w: 0,
+    };
+    assert!(s.kh * s.kw * s.cin > fast::PATCH);
+    let c = Conv { s, seed: 9 };
+    assert_eq!(
+        run_conv(&c, false, reference::conv),
+        run_conv(&c, false, fast::conv)
+    );
+}

@@ -1,0 +1,111 @@
+#!/usr/bin/env bash
+# Embedded check: the runtime on a Cortex-M4 (QEMU mps2-an386) decides bit for bit as on the
+# host. Builds runtime/firmware for thumbv7em-none-eabihf with a policy file and the input
+# sequence of fixtures/embedded/ embedded, runs it under QEMU with -icount (deterministic
+# instruction counting), runs the same inputs on the host (runtime's `embedded_host`
+# example), and fails unless every decision line is identical. Also prints the instructions
+# per step and the firmware's flash and RAM sizes.
+#
+# Policy: fixtures/golden/tiny-rel-0.5.rpol once it exists, else the test-graph policy
+# fixtures/embedded/testgraph-rel-0.5.rpol (REINS_POLICY_FILE overrides both). It then also
+# runs a paper-sized random-weight policy (runtime::testgraph's paper_like, ~3.9 M MACs) to
+# measure the instruction count of the paper architecture; EMBEDDED_PAPER=0 skips that
+# (saves one firmware link, ~30 s).
+#
+# Where the target or QEMU cannot be installed it says so LOUDLY and exits 0.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+export CARGO_TERM_COLOR=never
+
+skip() {
+  echo "!!!!! LOUD: EMBEDDED CHECK SKIPPED: $* !!!!!"
+  exit 0
+}
+
+echo "== embedded: tools"
+if ! rustup target list --installed 2>/dev/null | grep -qx thumbv7em-none-eabihf; then
+  rustup target add thumbv7em-none-eabihf || skip "cannot install the thumbv7em-none-eabihf target"
+fi
+if ! command -v qemu-system-arm >/dev/null 2>&1; then
+  echo "installing qemu-system-arm (apt-get)"
+  if ! { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq qemu-system-arm; } >/tmp/reins-apt-qemu.log 2>&1; then
+    tail -5 /tmp/reins-apt-qemu.log || true
+    skip "cannot install qemu-system-arm (apt-get failed, log above)"
+  fi
+fi
+command -v qemu-system-arm >/dev/null 2>&1 || skip "qemu-system-arm is not on PATH after installing"
+qemu-system-arm --version | head -1
+
+SIZE_TOOL=""
+for t in llvm-size llvm-size-14 llvm-size-15 size; do
+  if command -v "$t" >/dev/null 2>&1; then SIZE_TOOL=$t; break; fi
+done
+
+WORK=$(mktemp -d)
+trap 'rm -rf "$WORK"' EXIT
+INPUTS=$ROOT/fixtures/embedded/inputs.bin
+ELF=$ROOT/runtime/firmware/target/thumbv7em-none-eabihf/release/reins-firmware
+
+# Host side first (it also writes the paper-sized policy when asked).
+echo "== embedded: host build"
+cargo build -q -p runtime --example embedded_host --example write_testgraph
+HOST_BIN=$ROOT/target/debug/examples/embedded_host
+[ -n "${CARGO_TARGET_DIR:-}" ] && HOST_BIN=$CARGO_TARGET_DIR/debug/examples/embedded_host
+WRITE_BIN=$(dirname "$HOST_BIN")/write_testgraph
+
+# check NAME POLICY: build the firmware with POLICY, run it under QEMU and on the host, diff.
+check() {
+  local name=$1 policy=$2
+  echo "== embedded: $name ($policy)"
+  # Its own workspace and target dir (runtime/firmware/target), whatever CARGO_TARGET_DIR says.
+  (cd runtime/firmware && env -u CARGO_TARGET_DIR REINS_POLICY_FILE="$policy" cargo build -q --release --locked)
+  local dev=$WORK/$name.device.txt host=$WORK/$name.host.txt rc=0
+  # -icount shift=0: one instruction = 1 ns of virtual time (deterministic, host-independent).
+  timeout 120 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -semihosting -nographic \
+    -icount shift=0 -kernel "$ELF" >"$dev" 2>&1 || rc=$?
+  if [ "$rc" != 0 ]; then
+    cat "$dev"
+    echo "FAIL: the firmware exited with status $rc under QEMU (124 = timed out)"
+    exit 1
+  fi
+  "$HOST_BIN" "$policy" "$INPUTS" >"$host"
+  local steps
+  steps=$(grep -c '^step ' "$host" || true)
+  if [ "$steps" = 0 ]; then
+    echo "FAIL: the host printed no decisions"
+    exit 1
+  fi
+  if ! diff -u "$host" <(grep -v '^#' "$dev") >"$WORK/$name.diff"; then
+    cat "$WORK/$name.diff"
+    echo "FAIL: Cortex-M4 and host decisions differ ($name)"
+    exit 1
+  fi
+  echo "OK: $steps decisions identical on the Cortex-M4 (QEMU) and the host"
+  grep '^# ' "$dev" | grep -v '^# op \|^# step ' || true
+  if [ -n "$SIZE_TOOL" ]; then
+    # Flash = code + constants (.text, .rodata, .vector_table) + .data's initial values;
+    # RAM = .data + .bss + .uninit (the 64 KiB arena buffer is .bss); the stack comes on top
+    # (the firmware measures its high-water mark and prints it above).
+    "$SIZE_TOOL" -A "$ELF" | awk '
+      /^\.(vector_table|text|rodata)/ { flash += $2 }
+      /^\.data/ { flash += $2; ram += $2 }
+      /^\.(bss|uninit)/ { ram += $2 }
+      END { printf "firmware size: flash %d bytes (%.1f KiB), static RAM %d bytes (%.1f KiB)\n", flash, flash/1024, ram, ram/1024 }'
+  else
+    echo "(no size tool found: install llvm or binutils for flash/RAM sizes)"
+  fi
+}
+
+POLICY=${REINS_POLICY_FILE:-}
+if [ -z "$POLICY" ]; then
+  POLICY=$ROOT/fixtures/golden/tiny-rel-0.5.rpol
+  [ -f "$POLICY" ] || POLICY=$ROOT/fixtures/embedded/testgraph-rel-0.5.rpol
+fi
+check tiny "$POLICY"
+
+if [ "${EMBEDDED_PAPER:-1}" = 1 ]; then
+  "$WRITE_BIN" paper rel-0.5 "$WORK/paper.rpol" 1
+  check paper "$WORK/paper.rpol"
+fi
+echo "== embedded check passed"

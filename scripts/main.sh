@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The main job on the embedded default map: train a small Rel-0.5 policy, export it, run it
+# in the fixed-rate loop with an MCAP log, and replay the log through the runtime (fails
+# unless every decision matches). Everything lands in runs/main/.
+#   STEPS=...  training steps (default 300000, the small preset's; about 30 min on 2 cores)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+STEPS="${STEPS:-300000}"
+OUT=runs/main
+cargo build --release -p trainer --bin reins
+REINS=target/release/reins
+mkdir -p "$OUT"
+if [ ! -f "$OUT/train/train.done" ]; then
+  if [ -f "$OUT/train/run.json" ]; then
+    "$REINS" train --resume "$OUT/train"
+  else
+    "$REINS" train --config rel-0.5 --preset small --steps "$STEPS" --out "$OUT/train"
+  fi
+  touch "$OUT/train/train.done"
+fi
+"$REINS" export "$OUT/train" --out "$OUT/rel-0.5.rpol"
+"$REINS" inspect "$OUT/rel-0.5.rpol" | head -12
+"$REINS" run "$OUT/rel-0.5.rpol" --route D --episodes 2 --log "$OUT/run.mcap"
+"$REINS" replay "$OUT/run.mcap"
+"$REINS" eval "$OUT/rel-0.5.rpol" --episodes 1 --out "$OUT/eval"
+echo "main job done: policy $OUT/rel-0.5.rpol, log $OUT/run.mcap (open in Foxglove), eval $OUT/eval/"

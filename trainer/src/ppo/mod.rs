@@ -1,0 +1,13 @@
+//! Masked PPO with SB3 MaskablePPO semantics (SPEC §4) on the frozen encoder's latents.
+//!
+//! [`Trainer`] owns a run: the head being trained, Adam, the parallel environments, the RNG
+//! streams and the log; [`Trainer::checkpoint`] / [`Trainer::resume`] continue it exactly.
+
+pub mod bench;
+pub mod buffer;
+pub mod config;
+pub mod trainer;
+pub mod update;
+
+pub use config::PpoConfig;
+pub use trainer::{load_encoder, RunSpec, TrainError, Trainer};

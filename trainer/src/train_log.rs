@@ -1,0 +1,137 @@
+//! The per-update training log: one CSV row per update, and curve pictures (plotters).
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UpdateRow {
+    pub update: u64,
+    pub steps: u64,
+    /// Over the last 100 finished episodes (NaN before the first).
+    pub mean_reward: f64,
+    pub mean_len: f64,
+    pub success_rate: f64,
+    pub episodes: u64,
+    pub policy_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub approx_kl: f64,
+    pub clip_fraction: f64,
+    pub explained_variance: f64,
+    pub lr: f64,
+    /// Timing: the only columns that differ between two runs of the same seed.
+    pub env_steps_per_s: f64,
+    pub rollout_s: f64,
+    pub update_s: f64,
+}
+
+pub const CSV_HEADER: &str = "update,steps,mean_reward,mean_len,success_rate,episodes,policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,lr,env_steps_per_s,rollout_s,update_s";
+
+impl UpdateRow {
+    pub fn csv(&self) -> String {
+        format!(
+            "{},{},{:.4},{:.2},{:.4},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.3e},{:.1},{:.3},{:.3}",
+            self.update,
+            self.steps,
+            self.mean_reward,
+            self.mean_len,
+            self.success_rate,
+            self.episodes,
+            self.policy_loss,
+            self.value_loss,
+            self.entropy,
+            self.approx_kl,
+            self.clip_fraction,
+            self.explained_variance,
+            self.lr,
+            self.env_steps_per_s,
+            self.rollout_s,
+            self.update_s
+        )
+    }
+}
+
+/// Writes the whole CSV (temp file, then rename).
+pub fn write_csv(path: &Path, rows: &[UpdateRow]) -> std::io::Result<()> {
+    let mut s = String::from(CSV_HEADER);
+    s.push('\n');
+    for r in rows {
+        s.push_str(&r.csv());
+        s.push('\n');
+    }
+    crate::checkpoint::write_atomic(path, s.as_bytes())
+}
+
+/// A line chart of `(x, y)` series (NaNs skipped), written as PNG.
+pub fn plot_lines(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(&str, Vec<(f64, f64)>)],
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.1.iter().copied())
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    if pts.is_empty() {
+        return Err(format!("{title}: nothing to plot"));
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in &pts {
+        x0 = x0.min(*x);
+        x1 = x1.max(*x);
+        y0 = y0.min(*y);
+        y1 = y1.max(*y);
+    }
+    if x1 <= x0 {
+        x1 = x0 + 1.0;
+    }
+    if y1 <= y0 {
+        y1 = y0 + 1.0;
+    }
+    let pad = (y1 - y0) * 0.05;
+    let tmp = path.with_extension("tmp.png");
+    {
+        let root = BitMapBackend::new(&tmp, (900, 540)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (i, (name, s)) in series.iter().enumerate() {
+            let color = Palette99::pick(i).to_rgba();
+            let data: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            chart
+                .draw_series(LineSeries::new(data, color.stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label(*name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The reward curve of a run (mean episode reward over the last 100 episodes vs steps).
+pub fn plot_reward(path: &Path, label: &str, rows: &[UpdateRow]) -> Result<(), String> {
+    let s: Vec<(f64, f64)> = rows.iter().map(|r| (r.steps as f64, r.mean_reward)).collect();
+    plot_lines(path, &format!("{label}: mean episode reward (last 100)"), "env steps", "reward", &[(label, s)])
+}

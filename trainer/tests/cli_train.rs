@@ -1,0 +1,82 @@
+//! `reins train` / `reins export` end to end on the tiny preset and the toy environment:
+//! every action-space label trains, writes its log, curve and checkpoint; export writes a
+//! policy file the runtime loads. (The CLI modules are compiled in here from src/cli/.)
+
+#[path = "../src/cli/export.rs"]
+mod export;
+#[path = "../src/cli/pretrain.rs"]
+mod pretrain;
+#[path = "../src/cli/train.rs"]
+mod train;
+
+use std::path::Path;
+
+fn train_args(config: &str, out: &Path, steps: u64) -> train::Args {
+    train::Args {
+        config: Some(config.into()),
+        preset: "tiny".into(),
+        steps: Some(steps),
+        seed: 3,
+        map: None,
+        threads: 2,
+        encoder: None,
+        env: "toy".into(),
+        out: Some(out.to_path_buf()),
+        resume: None,
+        quiet: true,
+    }
+}
+
+#[test]
+fn every_label_trains_on_the_tiny_preset() {
+    for c in runtime::actions::ActionConfig::ALL {
+        let d = tempfile::tempdir().unwrap();
+        let code = train::run(train_args(c.label(), d.path(), 512)).unwrap();
+        assert_eq!(code, std::process::ExitCode::SUCCESS, "{}", c.label());
+        let csv = std::fs::read_to_string(d.path().join("train.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 4, "{}: header + 4 updates\n{csv}", c.label());
+        assert!(d.path().join("reward.png").is_file(), "{}", c.label());
+        assert!(trainer::checkpoint::latest(d.path()).is_ok(), "{}", c.label());
+        for f in ["encoder.bpk", "ae_loss.csv", "ae_loss.png", "recon.png"] {
+            assert!(d.path().join("pretrain").join(f).is_file(), "{}: pretrain/{f}", c.label());
+        }
+    }
+}
+
+#[test]
+fn rerunning_into_a_used_folder_is_refused_and_resume_finishes_it() {
+    let d = tempfile::tempdir().unwrap();
+    train::run(train_args("dyn-0.5", d.path(), 256)).unwrap();
+    let e = train::run(train_args("dyn-0.5", d.path(), 256)).unwrap_err().to_string();
+    assert!(e.contains("--resume"), "{e}");
+    // A finished run resumes to the same end without training further.
+    let mut a = train_args("dyn-0.5", d.path(), 256);
+    a.config = None;
+    a.out = None;
+    a.resume = Some(d.path().to_path_buf());
+    train::run(a).unwrap();
+    let csv = std::fs::read_to_string(d.path().join("train.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2, "{csv}");
+}
+
+#[test]
+fn export_writes_a_policy_file_the_runtime_loads() {
+    let d = tempfile::tempdir().unwrap();
+    train::run(train_args("rel-0.5", d.path(), 256)).unwrap();
+    let out = d.path().join("p.rpol");
+    // The exit code reflects the >= 99 % agreement target, which a barely trained tiny
+    // network need not meet; the file must be written and load either way.
+    export::run(export::Args {
+        run: d.path().to_path_buf(),
+        out: out.clone(),
+        calib_steps: 1000,
+        holdout_steps: 200,
+        max_episode_steps: 100,
+    })
+    .unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    let n = runtime::Policy::arena_bytes(&bytes).expect("valid policy file");
+    let mut arena = vec![0u8; n];
+    let p = runtime::Policy::new(&bytes, &mut arena).expect("runtime loads the exported file");
+    assert_eq!(p.config(), runtime::actions::ActionConfig::Rel05);
+}

@@ -1,0 +1,132 @@
+//! Issue 5: a run killed at any moment and resumed with `--resume` produces bit-identical
+//! weights to a run never stopped (same seed, same thread count). Tiny preset, toy env.
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::prelude::*;
+use trainer::arch::ArchSpec;
+use trainer::envs::{DrivingEnv, ToyLane};
+use trainer::nn::init::Init;
+use trainer::nn::{infer_device, to_vec, Encoder, Head};
+use trainer::ppo::{PpoConfig, RunSpec, Trainer};
+
+struct Weights(Vec<Vec<f32>>);
+
+impl ModuleVisitor for Weights {
+    fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+        self.0.push(to_vec(p.val()));
+    }
+}
+
+fn weights(h: &Head) -> Vec<Vec<f32>> {
+    let mut w = Weights(Vec::new());
+    h.visit(&mut w);
+    w.0
+}
+
+fn factory(_i: usize) -> Box<dyn DrivingEnv> {
+    Box::new(ToyLane::default())
+}
+
+fn spec(config: &str) -> RunSpec {
+    RunSpec {
+        arch: ArchSpec::tiny(),
+        config: config.into(),
+        ppo: PpoConfig::tiny(),
+        total_steps: 4 * 128,
+        seed: 11,
+        threads: 2,
+        map: None,
+        env: "toy".into(),
+    }
+}
+
+/// The columns that must repeat exactly (everything but timing).
+fn curve(t: &Trainer) -> Vec<String> {
+    t.rows
+        .iter()
+        .map(|r| {
+            format!(
+                "{} {} {} {} {} {} {} {} {} {} {} {} {}",
+                r.update,
+                r.steps,
+                r.mean_reward,
+                r.mean_len,
+                r.success_rate,
+                r.episodes,
+                r.policy_loss,
+                r.value_loss,
+                r.entropy,
+                r.approx_kl,
+                r.clip_fraction,
+                r.explained_variance,
+                r.lr
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
+    trainer::nn::set_threads(2);
+    let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
+
+    // Uninterrupted: four updates.
+    let mut a = Trainer::new(spec("rel-0.5"), &encoder, &factory).unwrap();
+    while !a.finished() {
+        a.step_update();
+    }
+    assert_eq!(a.updates, 4);
+
+    // Interrupted: checkpoint after update 2, then one more update that is lost (the kill).
+    let dir = tempfile::tempdir().unwrap();
+    let mut b = Trainer::new(spec("rel-0.5"), &encoder, &factory).unwrap();
+    b.init_dir(dir.path()).unwrap();
+    b.step_update();
+    b.step_update();
+    b.checkpoint(dir.path()).unwrap();
+    b.step_update();
+    drop(b);
+
+    let mut c = Trainer::resume(dir.path(), &factory).unwrap();
+    assert_eq!(c.updates, 2);
+    while !c.finished() {
+        c.step_update();
+    }
+    assert_eq!(curve(&a), curve(&c), "training curves differ after resume");
+    let (wa, wc) = (weights(&a.head), weights(&c.head));
+    assert_eq!(wa.len(), wc.len());
+    for (i, (x, y)) in wa.iter().zip(&wc).enumerate() {
+        let xb: Vec<u32> = x.iter().map(|v| v.to_bits()).collect();
+        let yb: Vec<u32> = y.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(xb, yb, "parameter tensor {i} differs after resume");
+    }
+    // And training did change the weights (the comparison is not of two untouched nets).
+    let fresh = Trainer::new(spec("rel-0.5"), &encoder, &factory).unwrap();
+    assert_ne!(weights(&fresh.head), wa, "four updates left the weights unchanged");
+}
+
+#[test]
+fn resume_names_the_missing_or_corrupt_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Trainer::resume(dir.path(), &factory).err().expect("an empty folder is no run").to_string();
+    assert!(e.contains("run.json"), "{e}");
+
+    let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
+    let mut t = Trainer::new(spec("fix-101"), &encoder, &factory).unwrap();
+    t.init_dir(dir.path()).unwrap();
+    t.step_update();
+    let ck = t.checkpoint(dir.path()).unwrap();
+    std::fs::write(ck.join("state.json"), b"{").unwrap();
+    let e = Trainer::resume(dir.path(), &factory).err().expect("corrupt state").to_string();
+    assert!(e.contains("state.json") && e.contains("invalid JSON"), "{e}");
+    std::fs::write(ck.join("head.bpk"), b"not a burnpack").unwrap();
+    let e = Trainer::resume(dir.path(), &factory).err().expect("corrupt head").to_string();
+    assert!(e.contains("head.bpk") && e.contains("policy head"), "{e}");
+}
+
+#[test]
+fn unknown_config_label_is_named() {
+    let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
+    let e = Trainer::new(spec("rel-0.7"), &encoder, &factory).err().expect("bad label").to_string();
+    assert!(e.contains("rel-0.7") && e.contains("rel-0.5"), "{e}");
+}
