@@ -78,11 +78,13 @@ struct Ctx<'t> {
 
 impl Ctx<'_> {
     fn t(&self, id: TensorId) -> Result<&Tensor, FormatError> {
-        self.tensors.get(id as usize).ok_or(FormatError::BadTensorId {
-            op: self.op,
-            id,
-            count: self.tensors.len() as u16,
-        })
+        self.tensors
+            .get(id as usize)
+            .ok_or(FormatError::BadTensorId {
+                op: self.op,
+                id,
+                count: self.tensors.len() as u16,
+            })
     }
     fn i8(&self, id: TensorId) -> Result<&Tensor, FormatError> {
         let t = self.t(id)?;
@@ -210,8 +212,10 @@ pub fn check_op(index: u16, op: &Op<'_>, tensors: &[Tensor]) -> Result<u64, Form
                 expected: kernel as u64,
                 found: 0,
             };
-            let ho = out_len(i.shape[0], kernel, stride, pad).ok_or(bad("kernel vs input height"))?;
-            let wo = out_len(i.shape[1], kernel, stride, pad).ok_or(bad("kernel vs input width"))?;
+            let ho =
+                out_len(i.shape[0], kernel, stride, pad).ok_or(bad("kernel vs input height"))?;
+            let wo =
+                out_len(i.shape[1], kernel, stride, pad).ok_or(bad("kernel vs input width"))?;
             cx.eq("output height", ho, o.shape[0] as u64)?;
             cx.eq("output width", wo, o.shape[1] as u64)?;
             let (cin, cout, k2) = (i.shape[2] as u64, o.shape[2] as u64, (kernel as u64).pow(2));

@@ -86,12 +86,11 @@ impl<'a> PolicyFile<'a> {
         let mut rest = body;
         let at = |rest: &[u8]| (body.len() - rest.len()) as u64;
 
-        let (header, r): (Header<'a>, _) = postcard::take_from_bytes(rest).map_err(|_| {
-            FormatError::Malformed {
+        let (header, r): (Header<'a>, _) =
+            postcard::take_from_bytes(rest).map_err(|_| FormatError::Malformed {
                 record: Record::Header,
                 offset: 0,
-            }
-        })?;
+            })?;
         rest = r;
         let (nt, no) = (header.tensor_count as usize, header.op_count as usize);
         if nt > MAX_TENSORS {
@@ -110,23 +109,21 @@ impl<'a> PolicyFile<'a> {
         }
         let mut tensors = [EMPTY_TENSOR; MAX_TENSORS];
         for (i, slot) in tensors.iter_mut().enumerate().take(nt) {
-            let (t, r) = postcard::take_from_bytes::<Tensor>(rest).map_err(|_| {
-                FormatError::Malformed {
+            let (t, r) =
+                postcard::take_from_bytes::<Tensor>(rest).map_err(|_| FormatError::Malformed {
                     record: Record::Tensor(i as u16),
                     offset: at(rest),
-                }
-            })?;
+                })?;
             *slot = t;
             rest = r;
         }
         let mut ops: [Option<Op<'a>>; MAX_OPS] = [None; MAX_OPS];
         for (i, slot) in ops.iter_mut().enumerate().take(no) {
-            let (op, r) = postcard::take_from_bytes::<Op<'a>>(rest).map_err(|_| {
-                FormatError::Malformed {
+            let (op, r) =
+                postcard::take_from_bytes::<Op<'a>>(rest).map_err(|_| FormatError::Malformed {
                     record: Record::Op(i as u16),
                     offset: at(rest),
-                }
-            })?;
+                })?;
             *slot = Some(op);
             rest = r;
         }
@@ -303,7 +300,9 @@ fn validate_io(h: &Header<'_>, tensors: &[Tensor]) -> Result<(), FormatError> {
     if v.dims() != [1] || v.dtype != DType::I32 {
         return bad("value must be int32 [1]");
     }
-    let ids = [io.frame, io.latent, io.history, io.scalars, io.logits, io.value];
+    let ids = [
+        io.frame, io.latent, io.history, io.scalars, io.logits, io.value,
+    ];
     for i in 0..ids.len() {
         for j in i + 1..ids.len() {
             if ids[i] == ids[j] {

@@ -20,28 +20,59 @@ pub enum FormatError {
     BadMagic { expected: [u8; 4], found: [u8; 4] },
     #[error("unsupported format version {found} (this build reads version {supported})")]
     UnsupportedVersion { found: u16, supported: u16 },
-    #[error("CRC-32 mismatch: stored {stored:#010x}, computed {computed:#010x} (the file is corrupted)")]
+    #[error(
+        "CRC-32 mismatch: stored {stored:#010x}, computed {computed:#010x} (the file is corrupted)"
+    )]
     CrcMismatch { stored: u32, computed: u32 },
     #[error("{record:?} does not decode at body byte {offset}")]
     Malformed { record: Record, offset: u64 },
     #[error("{count} unexpected bytes after the declared end of the file or body")]
     TrailingBytes { count: u64 },
     #[error("too many {what}: {found} (at most {max})")]
-    TooMany { what: &'static str, found: u32, max: u32 },
+    TooMany {
+        what: &'static str,
+        found: u32,
+        max: u32,
+    },
     #[error("op {op} refers to tensor {id}, but the file has {count} tensors")]
     BadTensorId { op: u16, id: TensorId, count: u16 },
     #[error("tensor {tensor}: {reason}")]
-    BadTensor { tensor: TensorId, reason: &'static str },
+    BadTensor {
+        tensor: TensorId,
+        reason: &'static str,
+    },
     #[error("op {op}: {what} shape mismatch: expected {expected}, found {found}")]
-    ShapeMismatch { op: u16, what: &'static str, expected: u64, found: u64 },
+    ShapeMismatch {
+        op: u16,
+        what: &'static str,
+        expected: u64,
+        found: u64,
+    },
     #[error("op {op}: {blob} blob has {found} bytes, its shape needs {expected}")]
-    BlobLength { op: u16, blob: &'static str, expected: u64, found: u64 },
+    BlobLength {
+        op: u16,
+        blob: &'static str,
+        expected: u64,
+        found: u64,
+    },
     #[error("op {op}: tensor {tensor} must be {expected}")]
-    WrongDType { op: u16, tensor: TensorId, expected: &'static str },
+    WrongDType {
+        op: u16,
+        tensor: TensorId,
+        expected: &'static str,
+    },
     #[error("op {op}: parameter {param} = {value} is out of range")]
-    BadParam { op: u16, param: &'static str, value: i64 },
+    BadParam {
+        op: u16,
+        param: &'static str,
+        value: i64,
+    },
     #[error("tensor {tensor} ends at arena byte {end}, past the arena of {arena} bytes")]
-    ArenaOverflow { tensor: TensorId, end: u64, arena: u32 },
+    ArenaOverflow {
+        tensor: TensorId,
+        end: u64,
+        arena: u32,
+    },
     #[error("tensors {a} and {b} are live at the same time but share arena bytes")]
     ArenaOverlap { a: TensorId, b: TensorId },
     #[error("op {op} reads tensor {tensor} before anything writes it")]

@@ -39,7 +39,9 @@ pub fn lifetimes(
         *slot = Some((at, at));
         Ok(())
     };
-    for t in [io.frame, io.history, io.scalars, io.latent, io.logits, io.value] {
+    for t in [
+        io.frame, io.history, io.scalars, io.latent, io.logits, io.value,
+    ] {
         if t as usize >= n {
             return Err(FormatError::BadIo {
                 reason: "an io tensor id is past the tensor table",
@@ -79,7 +81,12 @@ pub fn lifetimes(
         birth(oi.output, at, i as u16, &mut life)?;
     }
     // The latent is copied into history at the boundary; outputs are read after the last op.
-    for (t, until) in [(io.latent, enc), (io.history, end), (io.logits, end), (io.value, end)] {
+    for (t, until) in [
+        (io.latent, enc),
+        (io.history, end),
+        (io.logits, end),
+        (io.value, end),
+    ] {
         match &mut life[t as usize] {
             Some((b, d)) if *b <= until => *d = (*d).max(until),
             _ => {
@@ -135,11 +142,7 @@ pub fn check_arena(
 
 /// Places every tensor (first fit, largest first, 4-byte aligned) and returns the arena size.
 /// Deterministic: ties are broken by tensor index.
-pub fn plan_arena(
-    tensors: &mut [Tensor],
-    ops: &[Op<'_>],
-    io: &IoSpec,
-) -> Result<u32, FormatError> {
+pub fn plan_arena(tensors: &mut [Tensor], ops: &[Op<'_>], io: &IoSpec) -> Result<u32, FormatError> {
     let life = lifetimes(tensors, ops, io)?;
     let n = tensors.len();
     let mut order = [0usize; MAX_TENSORS];
@@ -169,7 +172,9 @@ pub fn plan_arena(
                 if !placed[u] {
                     continue;
                 }
-                let (Some(lu), tu) = (life[u], &tensors[u]) else { continue };
+                let (Some(lu), tu) = (life[u], &tensors[u]) else {
+                    continue;
+                };
                 let (u0, u1) = (tu.offset as u64, tu.offset as u64 + tu.bytes());
                 if meet(lt, lu) && offset < u1 && u0 < offset + size {
                     offset = u1.div_ceil(4) * 4;

@@ -126,7 +126,10 @@ pub struct Clamp {
 
 impl Clamp {
     /// No activation.
-    pub const NONE: Clamp = Clamp { min: -128, max: 127 };
+    pub const NONE: Clamp = Clamp {
+        min: -128,
+        max: 127,
+    };
 }
 
 /// Per-output-channel requantization: int32 bias, Q31 multiplier and shift.

@@ -16,7 +16,14 @@ struct Mini {
 fn t(dims: &[u16], dtype: DType, zp: i32, scale: f32) -> Tensor {
     let mut shape = [0; 3];
     shape[..dims.len()].copy_from_slice(dims);
-    Tensor { shape, rank: dims.len() as u8, dtype, scale, zero_point: zp, offset: 0 }
+    Tensor {
+        shape,
+        rank: dims.len() as u8,
+        dtype,
+        scale,
+        zero_point: zp,
+        offset: 0,
+    }
 }
 
 impl Mini {
@@ -45,22 +52,67 @@ impl Mini {
     fn ops(&self) -> Vec<Op<'_>> {
         let w = |k: usize| Weights {
             weights: &self.blobs[4 * k],
-            requant: Requant { bias: &self.blobs[4 * k + 1], multiplier: &self.blobs[4 * k + 2], shift: &self.blobs[4 * k + 3] },
+            requant: Requant {
+                bias: &self.blobs[4 * k + 1],
+                multiplier: &self.blobs[4 * k + 2],
+                shift: &self.blobs[4 * k + 3],
+            },
         };
         vec![
-            Op::FullyConnected { input: 0, output: 1, act: Clamp::NONE, params: w(0) },
-            Op::FullyConnected { input: 2, output: 4, act: Clamp::NONE, params: w(1) },
-            Op::FullyConnected { input: 3, output: 5, act: Clamp::NONE, params: w(2) },
+            Op::FullyConnected {
+                input: 0,
+                output: 1,
+                act: Clamp::NONE,
+                params: w(0),
+            },
+            Op::FullyConnected {
+                input: 2,
+                output: 4,
+                act: Clamp::NONE,
+                params: w(1),
+            },
+            Op::FullyConnected {
+                input: 3,
+                output: 5,
+                act: Clamp::NONE,
+                params: w(2),
+            },
         ]
     }
 }
 
 fn header() -> Header<'static> {
     Header {
-        provenance: Provenance { label: "rel-0.5", steps: 0, seed: 1, source_revision: "test", note: "" },
-        observation: ObservationSpec { frame_height: 64, frame_width: 64, frame_channels: 3, stack: 4, scalar_count: 5, scalar_order: [0, 1, 2, 3, 4] },
-        action_space: ActionSpaceSpec { config: 7, actions: 10, steer_count: 5, throttle_milli: [0, 200] },
-        io: IoSpec { frame: 0, latent: 1, history: 2, scalars: 3, logits: 4, value: 5, encoder_ops: 1 },
+        provenance: Provenance {
+            label: "rel-0.5",
+            steps: 0,
+            seed: 1,
+            source_revision: "test",
+            note: "",
+        },
+        observation: ObservationSpec {
+            frame_height: 64,
+            frame_width: 64,
+            frame_channels: 3,
+            stack: 4,
+            scalar_count: 5,
+            scalar_order: [0, 1, 2, 3, 4],
+        },
+        action_space: ActionSpaceSpec {
+            config: 7,
+            actions: 10,
+            steer_count: 5,
+            throttle_milli: [0, 200],
+        },
+        io: IoSpec {
+            frame: 0,
+            latent: 1,
+            history: 2,
+            scalars: 3,
+            logits: 4,
+            value: 5,
+            encoder_ops: 1,
+        },
         arena_bytes: 0,
         macs_per_step: 0,
         tensor_count: 0,
@@ -74,7 +126,10 @@ fn mini_file() -> (Vec<u8>, Header<'static>, Vec<Tensor>) {
     let mut tensors = m.tensors.clone();
     let bytes = build(header(), &mut tensors, &ops).expect("mini graph builds");
     let h = PolicyFile::parse(&bytes).unwrap().header;
-    let h = Header { provenance: header().provenance, ..h };
+    let h = Header {
+        provenance: header().provenance,
+        ..h
+    };
     (bytes, h, tensors)
 }
 
@@ -93,7 +148,10 @@ fn every_truncation_of_the_golden_file_is_refused() {
     for n in 0..GOLDEN.len() {
         let e = PolicyFile::parse(&GOLDEN[..n]).unwrap_err();
         // Before the length field: wrong magic for nothing at all is still "truncated".
-        assert!(matches!(e, FormatError::Truncated { .. }), "prefix {n}: {e:?}");
+        assert!(
+            matches!(e, FormatError::Truncated { .. }),
+            "prefix {n}: {e:?}"
+        );
     }
     assert!(PolicyFile::parse(GOLDEN).is_ok());
 }
@@ -103,15 +161,24 @@ fn a_golden_file_cut_in_half_reports_truncation_with_the_numbers() {
     let half = &GOLDEN[..GOLDEN.len() / 2];
     assert_eq!(
         PolicyFile::parse(half).unwrap_err(),
-        FormatError::Truncated { needed: GOLDEN.len() as u64, available: half.len() as u64 }
+        FormatError::Truncated {
+            needed: GOLDEN.len() as u64,
+            available: half.len() as u64
+        }
     );
     assert_eq!(
         PolicyFile::parse(&GOLDEN[..5]).unwrap_err(),
-        FormatError::Truncated { needed: 14, available: 5 }
+        FormatError::Truncated {
+            needed: 14,
+            available: 5
+        }
     );
     let mut long = GOLDEN.to_vec();
     long.push(0);
-    assert_eq!(PolicyFile::parse(&long).unwrap_err(), FormatError::TrailingBytes { count: 1 });
+    assert_eq!(
+        PolicyFile::parse(&long).unwrap_err(),
+        FormatError::TrailingBytes { count: 1 }
+    );
 }
 
 #[test]
@@ -120,7 +187,10 @@ fn every_single_bit_flip_of_the_golden_file_is_refused() {
     for i in 0..b.len() {
         for bit in 0..8 {
             b[i] ^= 1 << bit;
-            assert!(PolicyFile::parse(&b).is_err(), "flip byte {i} bit {bit} accepted");
+            assert!(
+                PolicyFile::parse(&b).is_err(),
+                "flip byte {i} bit {bit} accepted"
+            );
             b[i] ^= 1 << bit;
         }
     }
@@ -132,7 +202,10 @@ fn wrong_magic_is_named() {
     b[..4].copy_from_slice(b"PK\x03\x04");
     assert_eq!(
         PolicyFile::parse(&b).unwrap_err(),
-        FormatError::BadMagic { expected: *b"RPOL", found: *b"PK\x03\x04" }
+        FormatError::BadMagic {
+            expected: *b"RPOL",
+            found: *b"PK\x03\x04"
+        }
     );
 }
 
@@ -140,7 +213,13 @@ fn wrong_magic_is_named() {
 fn future_version_is_refused_before_the_crc() {
     let mut b = GOLDEN.to_vec();
     b[4..6].copy_from_slice(&2u16.to_le_bytes());
-    assert_eq!(PolicyFile::parse(&b).unwrap_err(), FormatError::UnsupportedVersion { found: 2, supported: 1 });
+    assert_eq!(
+        PolicyFile::parse(&b).unwrap_err(),
+        FormatError::UnsupportedVersion {
+            found: 2,
+            supported: 1
+        }
+    );
 }
 
 #[test]
@@ -152,14 +231,20 @@ fn blob_length_pointing_past_the_end_is_malformed() {
     assert_eq!(b[len_at], 1);
     b[len_at] = 100;
     reseal(&mut b);
-    assert!(matches!(PolicyFile::parse(&b).unwrap_err(), FormatError::Malformed { record: Record::Op(2), .. }));
+    assert!(matches!(
+        PolicyFile::parse(&b).unwrap_err(),
+        FormatError::Malformed {
+            record: Record::Op(2),
+            ..
+        }
+    ));
 }
 
 #[test]
 fn shape_inconsistent_with_blob_is_refused() {
     let m = Mini::new();
     let mut ops = m.ops();
-    let short = vec![0u8; 15];
+    let short = [0u8; 15];
     if let Op::FullyConnected { params, .. } = &mut ops[1] {
         params.weights = &short[..];
     }
@@ -167,7 +252,12 @@ fn shape_inconsistent_with_blob_is_refused() {
     let b = encode_unchecked(&h, &tensors, &ops).unwrap();
     assert_eq!(
         PolicyFile::parse(&b).unwrap_err(),
-        FormatError::BlobLength { op: 1, blob: "weights", expected: 160, found: 15 }
+        FormatError::BlobLength {
+            op: 1,
+            blob: "weights",
+            expected: 160,
+            found: 15
+        }
     );
 }
 
@@ -175,9 +265,15 @@ fn shape_inconsistent_with_blob_is_refused() {
 fn arena_smaller_than_the_plan_is_refused() {
     let (_, h, tensors) = mini_file();
     let m = Mini::new();
-    let h = Header { arena_bytes: h.arena_bytes - 1, ..h };
+    let h = Header {
+        arena_bytes: h.arena_bytes - 1,
+        ..h
+    };
     let b = encode_unchecked(&h, &tensors, &m.ops()).unwrap();
-    assert!(matches!(PolicyFile::parse(&b).unwrap_err(), FormatError::ArenaOverflow { .. }));
+    assert!(matches!(
+        PolicyFile::parse(&b).unwrap_err(),
+        FormatError::ArenaOverflow { .. }
+    ));
 }
 
 #[test]
@@ -187,16 +283,25 @@ fn overlapping_live_tensors_are_refused() {
     tensors[1].offset = tensors[0].offset;
     let m = Mini::new();
     let b = encode_unchecked(&h, &tensors, &m.ops()).unwrap();
-    assert!(matches!(PolicyFile::parse(&b).unwrap_err(), FormatError::ArenaOverlap { .. }));
+    assert!(matches!(
+        PolicyFile::parse(&b).unwrap_err(),
+        FormatError::ArenaOverlap { .. }
+    ));
 }
 
 #[test]
 fn wrong_mac_count_is_refused() {
     let (_, h, tensors) = mini_file();
     let m = Mini::new();
-    let h = Header { macs_per_step: h.macs_per_step + 1, ..h };
+    let h = Header {
+        macs_per_step: h.macs_per_step + 1,
+        ..h
+    };
     let b = encode_unchecked(&h, &tensors, &m.ops()).unwrap();
-    assert!(matches!(PolicyFile::parse(&b).unwrap_err(), FormatError::MacMismatch { .. }));
+    assert!(matches!(
+        PolicyFile::parse(&b).unwrap_err(),
+        FormatError::MacMismatch { .. }
+    ));
 }
 
 #[test]

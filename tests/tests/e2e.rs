@@ -114,6 +114,9 @@ fn train_export_run_replay_every_decision_matches() {
     )
     .unwrap();
     assert_eq!(rep.divergences.first(), None);
-    assert_eq!((rep.decisions, rep.matched, rep.diverged), (steps, steps, 0));
+    assert_eq!(
+        (rep.decisions, rep.matched, rep.diverged),
+        (steps, steps, 0)
+    );
     assert!(rep.identical());
 }

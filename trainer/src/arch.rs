@@ -117,7 +117,12 @@ impl ArchSpec {
             frame: [64, 64, 3],
             stack: 4,
             stem: 4,
-            blocks: vec![b(4, 4, 2, false), b(8, 8, 2, false), b(16, 8, 1, false), b(16, 8, 2, true)],
+            blocks: vec![
+                b(4, 4, 2, false),
+                b(8, 8, 2, false),
+                b(16, 8, 1, false),
+                b(16, 8, 2, true),
+            ],
             latent: 32,
             temporal: vec![(16, 2), (16, 2)],
             scalar_hidden: 4,

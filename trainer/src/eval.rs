@@ -78,7 +78,13 @@ pub enum EvalError {
 }
 
 /// Drives one episode with the runtime and returns its outcome. The policy is reset first.
-pub fn run_episode(policy: &mut Policy<'_>, env: &mut Env, route: &Route, episode: u32, seed: u64) -> EpisodeOutcome {
+pub fn run_episode(
+    policy: &mut Policy<'_>,
+    env: &mut Env,
+    route: &Route,
+    episode: u32,
+    seed: u64,
+) -> EpisodeOutcome {
     policy.reset();
     let mut obs = env.reset(route, seed);
     let (mut reward, mut dev, mut steps) = (0f64, 0f64, 0u32);
@@ -145,7 +151,12 @@ pub fn evaluate(
 }
 
 /// Groups episodes into the per-route and per-category tables.
-pub fn report(policy_label: String, policy_crc: String, map: String, episodes: Vec<EpisodeOutcome>) -> EvalReport {
+pub fn report(
+    policy_label: String,
+    policy_crc: String,
+    map: String,
+    episodes: Vec<EpisodeOutcome>,
+) -> EvalReport {
     let mut by_route: BTreeMap<&str, Vec<&EpisodeOutcome>> = BTreeMap::new();
     for e in &episodes {
         by_route.entry(e.route.as_str()).or_default().push(e);

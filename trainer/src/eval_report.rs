@@ -29,7 +29,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
 
 fn md_table(out: &mut String, title: &str, rows: &[Stats]) {
     let _ = writeln!(out, "### {title}\n");
-    let _ = writeln!(out, "| {title} | episodes | SR (%) | mean reward | mean length (steps) | lane deviation (m) |");
+    let _ = writeln!(
+        out,
+        "| {title} | episodes | SR (%) | mean reward | mean length (steps) | lane deviation (m) |"
+    );
     let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|");
     for s in rows {
         let _ = writeln!(
@@ -44,7 +47,11 @@ fn md_table(out: &mut String, title: &str, rows: &[Stats]) {
 /// The Markdown report.
 pub fn markdown(r: &EvalReport) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "# Evaluation of {} ({}) on {}\n", r.policy_label, r.policy_crc, r.map);
+    let _ = writeln!(
+        s,
+        "# Evaluation of {} ({}) on {}\n",
+        r.policy_label, r.policy_crc, r.map
+    );
     md_table(&mut s, "Category", &r.categories);
     md_table(&mut s, "Route", &r.routes);
     s
@@ -52,12 +59,20 @@ pub fn markdown(r: &EvalReport) -> String {
 
 /// One CSV row per episode.
 pub fn csv(r: &EvalReport) -> String {
-    let mut s = String::from("route,category,episode,success,termination,steps,reward,lane_dev_m\n");
+    let mut s =
+        String::from("route,category,episode,success,termination,steps,reward,lane_dev_m\n");
     for e in &r.episodes {
         let _ = writeln!(
             s,
             "{},{},{},{},{},{},{:.4},{:.5}",
-            e.route, e.category, e.episode, e.success, e.termination, e.steps, e.reward, e.lane_dev_m
+            e.route,
+            e.category,
+            e.episode,
+            e.success,
+            e.termination,
+            e.steps,
+            e.reward,
+            e.lane_dev_m
         );
     }
     s
@@ -103,15 +118,21 @@ pub fn draw_trajectories(
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         for e in &r.episodes {
-            let colour = if e.success { RGBColor(40, 220, 60) } else { RGBColor(235, 40, 40) };
+            let colour = if e.success {
+                RGBColor(40, 220, 60)
+            } else {
+                RGBColor(235, 40, 40)
+            };
             let pts: Vec<(i32, i32)> = e.trajectory.iter().map(|p| img.to_px(*p)).collect();
-            root.draw(&PathElement::new(pts, colour.stroke_width(2))).map_err(|e| fail(&e))?;
+            root.draw(&PathElement::new(pts, colour.stroke_width(2)))
+                .map_err(|e| fail(&e))?;
         }
         for name in crate::eval::TEST_ROUTES {
             if let Some(route) = routes.get(name) {
                 let at = img.to_px(route.path.point(0));
                 let style = TextStyle::from(("sans-serif", 16).into_font()).color(&WHITE);
-                root.draw(&Text::new(name.to_string(), (at.0 + 6, at.1 - 8), style)).map_err(|e| fail(&e))?;
+                root.draw(&Text::new(name.to_string(), (at.0 + 6, at.1 - 8), style))
+                    .map_err(|e| fail(&e))?;
             }
         }
         root.present().map_err(|e| fail(&e))?;

@@ -30,7 +30,11 @@ pub fn synthetic_episodes(seed: u64, episodes: usize, steps: usize) -> Vec<Calib
                         for x in 0..64i32 {
                             let d = (x - 32 - shift - (y - 32) / 8).abs();
                             let px = ((y * 64 + x) * 3) as usize;
-                            let rgb = if d < width / 2 { [80, 80, 80] } else { [20, 90, 20] };
+                            let rgb = if d < width / 2 {
+                                [80, 80, 80]
+                            } else {
+                                [20, 90, 20]
+                            };
                             f[px..px + 3].copy_from_slice(&rgb);
                             if d == width / 2 {
                                 f[px..px + 3].copy_from_slice(&[240, 240, 240]);
@@ -58,7 +62,11 @@ pub fn golden_policy() -> Result<Vec<u8>, ExportError> {
 }
 
 /// A random-weight policy of any preset and configuration (the golden file, benches).
-pub fn policy_for(arch: &ArchSpec, config: ActionConfig, seed: u64) -> Result<Vec<u8>, ExportError> {
+pub fn policy_for(
+    arch: &ArchSpec,
+    config: ActionConfig,
+    seed: u64,
+) -> Result<Vec<u8>, ExportError> {
     let net = FloatNet::random(arch, seed).with_actions(config.action_count());
     let episodes = synthetic_episodes(seed ^ 0x5eed, 4, 16);
     let info = ProvenanceInfo {

@@ -28,7 +28,11 @@ pub fn describe(bytes: &[u8]) -> Result<String, FormatError> {
     let mut s = String::new();
     let p = &h.provenance;
     let config = ActionConfig::from_id(h.action_space.config);
-    let _ = writeln!(s, "reins policy file, format version {}", model_format::FORMAT_VERSION);
+    let _ = writeln!(
+        s,
+        "reins policy file, format version {}",
+        model_format::FORMAT_VERSION
+    );
     let _ = writeln!(s, "bytes          {}", f.len);
     let _ = writeln!(s, "crc32          {:#010x}", f.crc);
     let _ = writeln!(s, "label          {}", p.label);

@@ -117,11 +117,63 @@ fn rewriting_unchanged_keeps_it_identical() {
     assert_eq!((rep.matched, rep.diverged), (FIXTURE_DECISIONS, 0));
 }
 
+/// A logged step's input: frame and scalars.
+type Input = (Box<[u8; runtime::FRAME_BYTES]>, [f32; 5]);
+
+/// The attached policy and the logged inputs of one episode, in step order.
+fn episode_inputs(bytes: &[u8], episode: u32) -> (Vec<u8>, Vec<Input>) {
+    let mut r = LogReader::new(Path::new("fixture"), Cursor::new(bytes));
+    let (mut policy, mut frame, mut steps) = (None, None, Vec::new());
+    while let Some(ev) = r.next_event().unwrap() {
+        match ev {
+            LogEvent::Policy(p) => policy = Some(p),
+            LogEvent::Message { msg, .. } => match msg {
+                Msg::Frame {
+                    episode: e, pixels, ..
+                } if e == episode => frame = Some(pixels),
+                Msg::Scalars(s) if s.episode == episode => {
+                    steps.push((frame.take().unwrap(), s.values()))
+                }
+                _ => {}
+            },
+            _ => {}
+        }
+    }
+    (policy.unwrap(), steps)
+}
+
+/// The first byte (scanning the frame's centre row) whose flip changes the runtime's decision
+/// at step `k` of the episode. Most one-byte changes do not: the int8 encoder averages one
+/// pixel away often enough that about two thirds of flips leave every logit as it was.
+fn a_byte_that_matters(policy: &[u8], steps: &[Input], k: usize) -> usize {
+    let mut arena = vec![0u8; runtime::Policy::arena_bytes(policy).unwrap()];
+    let mut p = runtime::Policy::new(policy, &mut arena).unwrap();
+    let mut decide = |flip: Option<usize>| {
+        p.reset();
+        let mut last = None;
+        for (i, (f, s)) in steps[..=k].iter().enumerate() {
+            let mut f = f.clone();
+            if let (true, Some(b)) = (i == k, flip) {
+                f[b] ^= 0xff;
+            }
+            last = Some(p.step(&f, s));
+        }
+        last.unwrap()
+    };
+    let logged = decide(None);
+    let row = 32 * 64 * 3;
+    (row..row + 64 * 3)
+        .find(|&b| decide(Some(b)) != logged)
+        .expect("some byte of the centre row changes the decision")
+}
+
 #[test]
 fn one_changed_frame_byte_diverges_at_exactly_that_step() {
-    // Episode 1, step 12: a byte of road ahead of the car (row 20, column 32, red channel).
-    let (episode, index, byte) = (1u32, 12u32, (20 * 64 + 32) * 3);
-    let edited = rewrite(&fixture(), |m| {
+    let fixture = fixture();
+    let (episode, index) = (1u32, 12u32);
+    let (policy, steps) = episode_inputs(&fixture, episode);
+    let byte = a_byte_that_matters(&policy, &steps, index as usize);
+    let edited = rewrite(&fixture, |m| {
         if let Msg::Frame {
             episode: e,
             index: i,
@@ -143,6 +195,7 @@ fn one_changed_frame_byte_diverges_at_exactly_that_step() {
     assert_eq!(first.step, 52);
     assert!(rep.matched >= 52 && rep.diverged >= 1);
     assert_eq!(rep.matched + rep.diverged, FIXTURE_DECISIONS);
+    assert!(rep.cut.is_none() && !rep.identical());
 }
 
 /// Decisions per chunk, counted by mcap's own indexed reader (independent of reins'

@@ -23,7 +23,11 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut out = serde_json::Map::new();
-    let policy = trainer::golden::policy_for(&trainer::arch::ArchSpec::paper(), runtime::actions::ActionConfig::Rel05, 1)?;
+    let policy = trainer::golden::policy_for(
+        &trainer::arch::ArchSpec::paper(),
+        runtime::actions::ActionConfig::Rel05,
+        1,
+    )?;
     let rb = super::bench_runtime::runtime_bench(&policy, a.runtime_steps)?;
     out.extend(rb.json_fields());
     let (map_name, map) = match sim::maps::load("town07") {
@@ -48,6 +52,14 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
+/// The paper preset's end-to-end training throughput and where its time goes.
 fn trainer_fields() -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {
-    Ok(serde_json::Map::new())
+    let b = trainer::ppo::bench::trainer_env_steps_per_s(2)?;
+    match serde_json::to_value(&b)? {
+        serde_json::Value::Object(m) => Ok(m
+            .into_iter()
+            .map(|(k, v)| (if k.starts_with("trainer_") { k } else { format!("trainer_{k}") }, v))
+            .collect()),
+        _ => unreachable!("a struct serialises to an object"),
+    }
 }

@@ -28,7 +28,8 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let bytes = std::fs::read(&a.policy).with_context(|| format!("cannot read policy file {}", a.policy.display()))?;
+    let bytes = std::fs::read(&a.policy)
+        .with_context(|| format!("cannot read policy file {}", a.policy.display()))?;
     let map = Arc::new(sim::maps::load(&a.map)?);
     let routes = match &a.routes {
         Some(p) => sim::RouteSet::load(p, &map)?,
@@ -36,13 +37,22 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     };
     let total = trainer::eval::TEST_ROUTES.len() as u64 * a.episodes as u64;
     let bar = indicatif::ProgressBar::new(total).with_style(
-        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} episodes {msg} [{elapsed} < {eta}]")
-            .expect("static template"),
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} episodes {msg} [{elapsed} < {eta}]",
+        )
+        .expect("static template"),
     );
-    let report = trainer::eval::evaluate(&bytes, map.clone(), &routes, sim::VehicleParams::default(), a.episodes, |o| {
-        bar.set_message(format!("{} ep {}: {}", o.route, o.episode, o.termination));
-        bar.inc(1);
-    })
+    let report = trainer::eval::evaluate(
+        &bytes,
+        map.clone(),
+        &routes,
+        sim::VehicleParams::default(),
+        a.episodes,
+        |o| {
+            bar.set_message(format!("{} ep {}: {}", o.route, o.episode, o.termination));
+            bar.inc(1);
+        },
+    )
     .with_context(|| format!("evaluating {}", a.policy.display()))?;
     bar.finish_and_clear();
     let mut files = trainer::eval_report::write_all(&report, &a.out)?;

@@ -36,7 +36,10 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if a.calib_steps < 1000 {
-        bail!("--calib-steps {} is too few: calibration needs at least 1000 observations", a.calib_steps);
+        bail!(
+            "--calib-steps {} is too few: calibration needs at least 1000 observations",
+            a.calib_steps
+        );
     }
     let spec: RunSpec = read_json(&a.run.join("run.json"), "a run description (run.json)")?;
     let config = spec.action_config()?;
@@ -94,7 +97,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     // steering state (the float path's), so both choose under the same mask.
     let arena_len = runtime::Policy::arena_bytes(&bytes).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let mut arena = vec![0u8; arena_len];
-    let mut policy = runtime::Policy::new(&bytes, &mut arena).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let mut policy =
+        runtime::Policy::new(&bytes, &mut arena).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let (mut same, mut total) = (0usize, 0usize);
     for ep in &held {
         policy.reset();
@@ -128,5 +132,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         agreement * 100.0,
         total
     );
-    Ok(if agreement >= 0.99 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if agreement >= 0.99 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

@@ -12,14 +12,18 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let bytes = std::fs::read(&a.file).with_context(|| format!("cannot read {}", a.file.display()))?;
+    let bytes =
+        std::fs::read(&a.file).with_context(|| format!("cannot read {}", a.file.display()))?;
     match trainer::inspect::describe(&bytes) {
         Ok(text) => {
             print!("{text}");
             Ok(ExitCode::SUCCESS)
         }
         Err(e) => {
-            eprintln!("error: {} is not a valid policy file: {e}", a.file.display());
+            eprintln!(
+                "error: {} is not a valid policy file: {e}",
+                a.file.display()
+            );
             Ok(ExitCode::from(1))
         }
     }

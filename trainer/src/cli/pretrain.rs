@@ -42,8 +42,12 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     trainer::nn::set_threads(a.threads);
-    let arch = ArchSpec::by_name(&a.preset)
-        .with_context(|| format!("unknown preset {:?}; expected paper, small or tiny", a.preset))?;
+    let arch = ArchSpec::by_name(&a.preset).with_context(|| {
+        format!(
+            "unknown preset {:?}; expected paper, small or tiny",
+            a.preset
+        )
+    })?;
     let mut cfg = AeConfig::for_preset(&a.preset);
     if let Some(f) = a.frames {
         cfg.frames = f;
@@ -68,22 +72,32 @@ pub fn pretrain_into(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let t0 = std::time::Instant::now();
     let frames = collect_frames(factory, cfg, seed);
-    tracing::info!("collected {} frames in {:.1}s", frames.len(), t0.elapsed().as_secs_f64());
+    tracing::info!(
+        "collected {} frames in {:.1}s",
+        frames.len(),
+        t0.elapsed().as_secs_f64()
+    );
     let bar = if progress {
         indicatif::ProgressBar::new(cfg.steps as u64)
     } else {
         indicatif::ProgressBar::hidden()
     };
     bar.set_style(
-        indicatif::ProgressStyle::with_template("pretrain {bar:30} {pos}/{len} steps {per_sec} ETA {eta} {msg}")
-            .expect("valid template"),
+        indicatif::ProgressStyle::with_template(
+            "pretrain {bar:30} {pos}/{len} steps {per_sec} ETA {eta} {msg}",
+        )
+        .expect("valid template"),
     );
     let rep = pretrain(arch, &frames, cfg, seed, |_, l| {
         bar.inc(1);
         bar.set_message(format!("mse {l:.5}"));
     });
     bar.finish();
-    tracing::info!("autoencoder: final train mse {:.5}, held-out mse {:.5}", rep.curve.last().map(|c| c.1).unwrap_or(f32::NAN), rep.val_loss);
+    tracing::info!(
+        "autoencoder: final train mse {:.5}, held-out mse {:.5}",
+        rep.curve.last().map(|c| c.1).unwrap_or(f32::NAN),
+        rep.val_loss
+    );
 
     let mut csv = String::from("step,mse\n");
     for (s, l) in &rep.curve {
@@ -91,15 +105,29 @@ pub fn pretrain_into(
     }
     let p = out.join("ae_loss.csv");
     write_atomic(&p, csv.as_bytes()).with_context(|| p.display().to_string())?;
-    let pts: Vec<(f64, f64)> = rep.curve.iter().map(|(s, l)| (*s as f64, *l as f64)).collect();
-    trainer::train_log::plot_lines(&out.join("ae_loss.png"), "autoencoder MSE", "step", "mse", &[("train", pts)])
-        .map_err(anyhow::Error::msg)?;
+    let pts: Vec<(f64, f64)> = rep
+        .curve
+        .iter()
+        .map(|(s, l)| (*s as f64, *l as f64))
+        .collect();
+    trainer::train_log::plot_lines(
+        &out.join("ae_loss.png"),
+        "autoencoder MSE",
+        "step",
+        "mse",
+        &[("train", pts)],
+    )
+    .map_err(anyhow::Error::msg)?;
     let held: Vec<&[u8]> = rep.held_out.iter().map(|f| f.as_slice()).collect();
     let p = out.join("recon.png");
     write_reconstructions(&p, &rep.model, &held).with_context(|| p.display().to_string())?;
     let p = out.join("encoder.bpk");
     let tmp = out.join(".encoder.bpk.tmp");
-    rep.model.encoder.clone().save_file(&tmp).map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
+    rep.model
+        .encoder
+        .clone()
+        .save_file(&tmp)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
     std::fs::rename(&tmp, &p).with_context(|| p.display().to_string())?;
     let summary = serde_json::json!({
         "preset": arch.preset,

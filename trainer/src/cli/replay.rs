@@ -14,6 +14,21 @@ pub const EXIT_UNREADABLE: u8 = 2;
 /// Exit status: every complete decision matched, but the log was cut short.
 pub const EXIT_CUT_SHORT: u8 = 3;
 
+/// Shown by `--help` (the subcommand's one-line doc in main.rs replaces this struct's doc).
+const AFTER_HELP: &str = "\
+Feeds every logged frame and scalars (exact bytes and bits) to the runtime, resetting it at
+each episode start, and compares every decision field bit for bit (action, steer, throttle,
+mask, logits, value). The first divergence is printed with its step, field, logged and new
+value; the rest are counted. The policy is the one attached to the log unless --policy names
+another. The log is streamed, never read whole.
+
+Exit status:
+  0  every decision matched (the count is printed)
+  1  at least one decision diverged
+  2  unreadable log or policy, or a policy whose CRC differs from the log's (without --force)
+  3  the log was cut short (a crash mid-write): every complete decision was replayed and
+     matched, and where the log ends is printed";
+
 /// Replay an MCAP log from `reins run` through the runtime: reset at each episode start,
 /// feed every logged frame and scalars (exact bytes and bits), and compare every decision
 /// field bit for bit (action, steer, throttle, mask, logits, value). The first divergence is
@@ -30,7 +45,7 @@ pub const EXIT_CUT_SHORT: u8 = 3;
 ///   3  the log was cut short (a crash mid-write): every complete decision was replayed
 ///      and matched, and the end is reported
 #[derive(clap::Args)]
-#[command(verbatim_doc_comment)]
+#[command(after_help = AFTER_HELP)]
 pub struct Args {
     /// The MCAP log.
     pub file: PathBuf,

@@ -8,6 +8,18 @@ use anyhow::Context;
 use trainer::fixed_loop::session::{run_session, RunSpec};
 use trainer::fixed_loop::LoopConfig;
 
+/// Shown by `--help` (the subcommand's one-line doc in main.rs replaces this struct's doc).
+const AFTER_HELP: &str = "\
+Prints, at the end: the runtime step time (min, mean, p50/p90/p99, max, histogram), the whole
+cycle's time (runtime + simulator + log), and deadline misses: cycles longer than one period
+(with --realtime: cycles that end after their wall-clock deadline). The same figures go into
+the log's reins.summary metadata record.
+
+The log is written in place (not via a temp file) so that a crash leaves every finished chunk
+readable; Ctrl-C ends the episode in progress and finishes the log properly.
+
+Exit status: 0 the run completed, 1 Ctrl-C cut it short (the log is finished), 2 an error.";
+
 /// Drive the simulator with the integer runtime (not the trainer's float network) at a fixed
 /// rate, and print the deadline accounting at the end: runtime step time (min, mean,
 /// percentiles, histogram), the whole cycle's time, and deadline misses (a cycle longer than
@@ -19,6 +31,7 @@ use trainer::fixed_loop::LoopConfig;
 ///
 /// Exit status: 0 when the run completed, 1 when Ctrl-C cut it short, 2 on an error.
 #[derive(clap::Args)]
+#[command(after_help = AFTER_HELP)]
 pub struct Args {
     /// The policy file (.rpol).
     pub policy: PathBuf,

@@ -49,7 +49,9 @@ pub struct Args {
 }
 
 fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
-    let (i, n) = s.split_once('/').with_context(|| format!("--shard {s:?}: expected i/n, e.g. 0/4"))?;
+    let (i, n) = s
+        .split_once('/')
+        .with_context(|| format!("--shard {s:?}: expected i/n, e.g. 0/4"))?;
     let (i, n): (usize, usize) = (i.trim().parse()?, n.trim().parse()?);
     if n == 0 || i >= n {
         bail!("--shard {s:?}: need 0 <= i < n");
@@ -64,10 +66,16 @@ pub fn plan(configs: &str, seeds: u64) -> anyhow::Result<Vec<(ActionConfig, u64)
     } else {
         configs
             .split(',')
-            .map(|c| ActionConfig::from_label(c.trim()).with_context(|| format!("unknown configuration {c:?} in --configs")))
+            .map(|c| {
+                ActionConfig::from_label(c.trim())
+                    .with_context(|| format!("unknown configuration {c:?} in --configs"))
+            })
             .collect::<anyhow::Result<_>>()?
     };
-    Ok(list.into_iter().flat_map(|c| (0..seeds).map(move |s| (c, s))).collect())
+    Ok(list
+        .into_iter()
+        .flat_map(|c| (0..seeds).map(move |s| (c, s)))
+        .collect())
 }
 
 fn run_dir(out: &Path, c: ActionConfig, seed: u64) -> PathBuf {
@@ -119,10 +127,15 @@ fn one_run(a: &Args, c: ActionConfig, seed: u64, encoder: &Path) -> anyhow::Resu
 }
 
 fn read_curve(path: &Path) -> anyhow::Result<Vec<CurvePoint>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text.lines();
     let head: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let col = |n: &str| head.iter().position(|h| *h == n).with_context(|| format!("{}: no column {n:?}", path.display()));
+    let col = |n: &str| {
+        head.iter()
+            .position(|h| *h == n)
+            .with_context(|| format!("{}: no column {n:?}", path.display()))
+    };
     let (cs, cr) = (col("steps")?, col("mean_reward")?);
     lines
         .filter(|l| !l.is_empty())
@@ -142,19 +155,28 @@ fn write_report(a: &Args) -> anyhow::Result<()> {
         let dir = run_dir(&a.out, c, seed);
         let csv = dir.join("train.csv");
         if !csv.exists() {
-            eprintln!("note: {} has no train.csv yet; left out of the report", dir.display());
+            eprintln!(
+                "note: {} has no train.csv yet; left out of the report",
+                dir.display()
+            );
             continue;
         }
         let eval = std::fs::read_to_string(dir.join("eval").join("eval.json"))
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
             .and_then(|v| eval_from_json(&v));
-        runs.push(RunResult { config: c.label().to_string(), seed, curve: read_curve(&csv)?, eval });
+        runs.push(RunResult {
+            config: c.label().to_string(),
+            seed,
+            curve: read_curve(&csv)?,
+            eval,
+        });
     }
     let rdir = a.out.join("report");
     std::fs::create_dir_all(&rdir)?;
     let curves = report::mean_curves(&runs);
-    report::draw_curves(&curves, &rdir.join("curves.png"), &rdir.join("curves.svg")).map_err(anyhow::Error::msg)?;
+    report::draw_curves(&curves, &rdir.join("curves.png"), &rdir.join("curves.svg"))
+        .map_err(anyhow::Error::msg)?;
     let (conv, rates) = report::convergence_md(&curves);
     let md = format!(
         "# reins study: {} runs ({} preset, map {})\n\n![curves](curves.png)\n\n{}\n{}\n{}",
@@ -200,7 +222,12 @@ fn eval_from_json(v: &serde_json::Value) -> Option<trainer::eval::EvalReport> {
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if !a.report {
-        let (i, n) = a.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
+        let (i, n) = a
+            .shard
+            .as_deref()
+            .map(parse_shard)
+            .transpose()?
+            .unwrap_or((0, 1));
         let plan = plan(&a.configs, a.seeds)?;
         // One encoder for the whole study (same preset, map and seed): every run compares
         // action spaces on the same features. Pretraining is deterministic, so shards that
@@ -220,7 +247,13 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             })?;
         }
         for (k, (c, seed)) in plan.iter().enumerate().filter(|(k, _)| k % n == i) {
-            eprintln!("study: run {}/{}: {} seed {}", k + 1, plan.len(), c.label(), seed);
+            eprintln!(
+                "study: run {}/{}: {} seed {}",
+                k + 1,
+                plan.len(),
+                c.label(),
+                seed
+            );
             one_run(&a, *c, *seed, &encoder)?;
         }
     }

@@ -59,23 +59,37 @@ fn default_steps(preset: &str) -> u64 {
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let (mut tr, dir) = if let Some(dir) = &a.resume {
-        let spec: RunSpec = trainer::checkpoint::read_json(&dir.join("run.json"), "a run description (run.json)")?;
+        let spec: RunSpec =
+            trainer::checkpoint::read_json(&dir.join("run.json"), "a run description (run.json)")?;
         trainer::nn::set_threads(spec.threads);
         let factory = trainer::envs_select::factory(&spec.env, spec.map.as_deref())?;
         let tr = Trainer::resume(dir, &*factory)?;
-        tracing::info!("resuming {} at update {} ({} steps)", dir.display(), tr.updates, tr.steps);
+        tracing::info!(
+            "resuming {} at update {} ({} steps)",
+            dir.display(),
+            tr.updates,
+            tr.steps
+        );
         (tr, dir.clone())
     } else {
         let label = a.config.clone().expect("clap requires --config");
         let out = a.out.clone().expect("clap requires --out");
-        let arch = ArchSpec::by_name(&a.preset)
-            .with_context(|| format!("unknown preset {:?}; expected paper, small or tiny", a.preset))?;
+        let arch = ArchSpec::by_name(&a.preset).with_context(|| {
+            format!(
+                "unknown preset {:?}; expected paper, small or tiny",
+                a.preset
+            )
+        })?;
         let ppo = PpoConfig::by_name(&a.preset).expect("every arch preset has a PPO preset");
         if runtime::actions::ActionConfig::from_label(&label).is_none() {
             bail!("unknown --config {label:?}; expected one of f-0.5, f-1.0, fix-101, fix-202, fix-21012, dyn-0.5, dyn-1.0, rel-0.5, rel-1.0");
         }
         if out.join("ckpt").exists() {
-            bail!("{} already holds a run; use --resume {} to continue it or pick another --out", out.display(), out.display());
+            bail!(
+                "{} already holds a run; use --resume {} to continue it or pick another --out",
+                out.display(),
+                out.display()
+            );
         }
         trainer::nn::set_threads(a.threads);
         let spec = RunSpec {
@@ -112,8 +126,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         indicatif::ProgressBar::new(tr.spec.total_steps)
     };
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix} {bar:30} {pos}/{len} steps {per_sec} ETA {eta} {msg}")
-            .expect("valid template"),
+        indicatif::ProgressStyle::with_template(
+            "{prefix} {bar:30} {pos}/{len} steps {per_sec} ETA {eta} {msg}",
+        )
+        .expect("valid template"),
     );
     bar.set_prefix(label.clone());
     bar.set_position(tr.steps);

@@ -107,7 +107,8 @@ impl Conv {
                             continue;
                         }
                         for kx in 0..kw {
-                            let ix = (ox * self.stride + kx) as isize - if x.w == 1 { 0 } else { self.pad as isize };
+                            let ix = (ox * self.stride + kx) as isize
+                                - if x.w == 1 { 0 } else { self.pad as isize };
                             if ix < 0 || ix >= x.w as isize {
                                 continue;
                             }
@@ -154,9 +155,19 @@ impl FloatNet {
     /// Deterministic random weights (He-uniform from ChaCha8): the golden file and benches.
     pub fn random(arch: &ArchSpec, seed: u64) -> FloatNet {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let conv = |rng: &mut ChaCha8Rng, cin: usize, cout: usize, k: usize, stride: usize, depthwise: bool, pad: usize| {
+        let conv = |rng: &mut ChaCha8Rng,
+                    cin: usize,
+                    cout: usize,
+                    k: usize,
+                    stride: usize,
+                    depthwise: bool,
+                    pad: usize| {
             let fan_in = if depthwise { k * k } else { k * k * cin };
-            let n = if depthwise { k * k * cout } else { cout * k * k * cin };
+            let n = if depthwise {
+                k * k * cout
+            } else {
+                cout * k * k * cin
+            };
             let lim = (6.0 / fan_in as f32).sqrt();
             Conv {
                 cout,
@@ -178,7 +189,15 @@ impl FloatNet {
                 b: (0..out).map(|_| rng.gen_range(-0.1..0.1)).collect(),
             }
         };
-        let stem = conv(&mut rng, arch.frame[2] as usize, arch.stem as usize, 3, 2, false, 1);
+        let stem = conv(
+            &mut rng,
+            arch.frame[2] as usize,
+            arch.stem as usize,
+            3,
+            2,
+            false,
+            1,
+        );
         let mut c = arch.stem as usize;
         let mut blocks = Vec::new();
         for bs in &arch.blocks {
@@ -301,7 +320,12 @@ impl FloatNet {
     }
 
     /// Runs the head on `stack` latents (oldest first) and the five scalars.
-    pub fn head_probed(&self, latents: &[Vec<f32>], scalars: &[f32; 5], probe: Probe<'_>) -> (Vec<f32>, f32) {
+    pub fn head_probed(
+        &self,
+        latents: &[Vec<f32>],
+        scalars: &[f32; 5],
+        probe: Probe<'_>,
+    ) -> (Vec<f32>, f32) {
         let mut x = Map {
             h: latents.len(),
             w: 1,
@@ -313,9 +337,9 @@ impl FloatNet {
             probe(&format!("t{i}"), &x.v);
         }
         let mut pooled = vec![0f32; x.c];
-        for t in 0..x.h {
-            for c in 0..x.c {
-                pooled[c] += x.v[t * x.c + c];
+        for row in x.v.chunks(x.c) {
+            for (p, v) in pooled.iter_mut().zip(row) {
+                *p += v;
             }
         }
         pooled.iter_mut().for_each(|v| *v /= x.h as f32);

@@ -71,23 +71,56 @@ impl OwnedOp {
                 act,
                 blobs,
             } => {
-                let (input, output, kernel, stride, pad, act) = (*input, *output, *kernel, *stride, *pad, *act);
+                let (input, output, kernel, stride, pad, act) =
+                    (*input, *output, *kernel, *stride, *pad, *act);
                 if *one_d {
-                    Op::Conv1d { input, output, kernel, pad, act, params: w(blobs) }
+                    Op::Conv1d {
+                        input,
+                        output,
+                        kernel,
+                        pad,
+                        act,
+                        params: w(blobs),
+                    }
                 } else if *depthwise {
-                    Op::DepthwiseConv2d { input, output, kernel, stride, pad, act, params: w(blobs) }
+                    Op::DepthwiseConv2d {
+                        input,
+                        output,
+                        kernel,
+                        stride,
+                        pad,
+                        act,
+                        params: w(blobs),
+                    }
                 } else {
-                    Op::Conv2d { input, output, kernel, stride, pad, act, params: w(blobs) }
+                    Op::Conv2d {
+                        input,
+                        output,
+                        kernel,
+                        stride,
+                        pad,
+                        act,
+                        params: w(blobs),
+                    }
                 }
             }
-            OwnedOp::Fc { input, output, act, blobs } => Op::FullyConnected {
+            OwnedOp::Fc {
+                input,
+                output,
+                act,
+                blobs,
+            } => Op::FullyConnected {
                 input: *input,
                 output: *output,
                 act: *act,
                 params: w(blobs),
             },
             OwnedOp::Other(op) => *op,
-            OwnedOp::Lut { input, output, table } => Op::Lut {
+            OwnedOp::Lut {
+                input,
+                output,
+                table,
+            } => Op::Lut {
                 input: *input,
                 output: *output,
                 table,
@@ -116,7 +149,10 @@ pub struct GraphIo {
 }
 
 fn relu_clamp(q: QParams) -> Clamp {
-    Clamp { min: q.zero_point.clamp(-128, 127) as i8, max: 127 }
+    Clamp {
+        min: q.zero_point.clamp(-128, 127) as i8,
+        max: 127,
+    }
 }
 
 impl Graph {
@@ -143,7 +179,11 @@ impl Graph {
     }
 
     fn dims(&self, t: TensorId) -> Vec<usize> {
-        self.tensors[t as usize].dims().iter().map(|d| *d as usize).collect()
+        self.tensors[t as usize]
+            .dims()
+            .iter()
+            .map(|d| *d as usize)
+            .collect()
     }
 
     /// A convolution writing a new tensor named `name` (its calibrated range).
@@ -186,12 +226,20 @@ impl Graph {
             None => {
                 // One unit = the coarsest channel's accumulator step: every multiplier <= 1.
                 let max_w = sw.iter().copied().fold(0f32, f32::max);
-                let qo = QParams { scale: s_in * max_w, zero_point: 0 };
+                let qo = QParams {
+                    scale: s_in * max_w,
+                    zero_point: 0,
+                };
                 (self.tensor(&[d.out], DType::I32, qo), qo, Clamp::NONE)
             }
         };
         let (b, m, s) = requant_blobs(&d.b, s_in, &sw, qo.scale);
-        self.ops.push(OwnedOp::Fc { input, output: out, act, blobs: [w, b, m, s] });
+        self.ops.push(OwnedOp::Fc {
+            input,
+            output: out,
+            act,
+            blobs: [w, b, m, s],
+        });
         out
     }
 
@@ -200,8 +248,14 @@ impl Graph {
         let qo = self.range(name);
         let dims = self.dims(input);
         let out = self.tensor(&dims, DType::I8, qo);
-        let table = lut(qi, qo, |x| super::float_net::act(super::float_net::Act::HSwish, x));
-        self.ops.push(OwnedOp::Lut { input, output: out, table });
+        let table = lut(qi, qo, |x| {
+            super::float_net::act(super::float_net::Act::HSwish, x)
+        });
+        self.ops.push(OwnedOp::Lut {
+            input,
+            output: out,
+            table,
+        });
         out
     }
 
@@ -214,7 +268,8 @@ impl Graph {
         let twice_max = 2.0 * (qa.scale.max(qb.scale) as f64);
         let (am, ash) = quantize_multiplier(qa.scale as f64 / twice_max);
         let (bm, bsh) = quantize_multiplier(qb.scale as f64 / twice_max);
-        let (om, osh) = quantize_multiplier(twice_max / ((1u64 << left_shift) as f64 * qo.scale as f64));
+        let (om, osh) =
+            quantize_multiplier(twice_max / ((1u64 << left_shift) as f64 * qo.scale as f64));
         self.ops.push(OwnedOp::Other(Op::Add {
             a,
             b,
@@ -234,13 +289,17 @@ impl Graph {
 
 /// Block-diagonal form of the five scalar MLP layers: `parts[k]` maps group `k` of the input.
 fn block_diag(parts: &[Dense]) -> Dense {
-    let (inp, out) = (parts.iter().map(|p| p.inp).sum(), parts.iter().map(|p| p.out).sum());
+    let (inp, out) = (
+        parts.iter().map(|p| p.inp).sum(),
+        parts.iter().map(|p| p.out).sum(),
+    );
     let mut w = vec![0f32; inp * out];
     let mut b = Vec::with_capacity(out);
     let (mut r0, mut c0) = (0, 0);
     for p in parts {
         for r in 0..p.out {
-            w[(r0 + r) * inp + c0..(r0 + r) * inp + c0 + p.inp].copy_from_slice(&p.w[r * p.inp..(r + 1) * p.inp]);
+            w[(r0 + r) * inp + c0..(r0 + r) * inp + c0 + p.inp]
+                .copy_from_slice(&p.w[r * p.inp..(r + 1) * p.inp]);
         }
         b.extend_from_slice(&p.b);
         r0 += p.out;
@@ -251,9 +310,21 @@ fn block_diag(parts: &[Dense]) -> Dense {
 
 /// Lowers `net` with calibrated `ranges` to tensors and ops.
 pub fn lower(net: &FloatNet, ranges: Ranges) -> (Graph, GraphIo) {
-    let mut g = Graph { tensors: Vec::new(), q: Vec::new(), ops: Vec::new(), ranges };
+    let mut g = Graph {
+        tensors: Vec::new(),
+        q: Vec::new(),
+        ops: Vec::new(),
+        ranges,
+    };
     let [h, w, c] = net.arch.frame.map(|d| d as usize);
-    let frame = g.tensor(&[h, w, c], DType::I8, QParams { scale: 1.0 / 255.0, zero_point: -128 });
+    let frame = g.tensor(
+        &[h, w, c],
+        DType::I8,
+        QParams {
+            scale: 1.0 / 255.0,
+            zero_point: -128,
+        },
+    );
     let mut x = g.conv(&net.stem, frame, "stem", true, false);
     for (i, blk) in net.blocks.iter().enumerate() {
         let input = x;
@@ -277,7 +348,11 @@ pub fn lower(net: &FloatNet, ranges: Ranges) -> (Graph, GraphIo) {
     let latent = g.fc(&net.latent, x, Some("latent"), true);
     let encoder_ops = g.ops.len() as u16;
     let ql = g.q[latent as usize];
-    let history = g.tensor(&[net.arch.stack as usize, net.arch.latent as usize], DType::I8, ql);
+    let history = g.tensor(
+        &[net.arch.stack as usize, net.arch.latent as usize],
+        DType::I8,
+        ql,
+    );
     let mut t = history;
     for (i, conv) in net.temporal.iter().enumerate() {
         t = g.conv(conv, t, &format!("t{i}"), true, true);
@@ -285,10 +360,21 @@ pub fn lower(net: &FloatNet, ranges: Ranges) -> (Graph, GraphIo) {
     let qp = g.range("pool");
     let pool = g.tensor(&[net.arch.temporal_out() as usize], DType::I8, qp);
     let steps = g.dims(t)[0];
-    let (pm, ps) = quantize_multiplier(g.q[t as usize].scale as f64 / (qp.scale as f64 * steps as f64));
-    g.ops.push(OwnedOp::Other(Op::AvgPool { input: t, output: pool, multiplier: pm, shift: ps }));
+    let (pm, ps) =
+        quantize_multiplier(g.q[t as usize].scale as f64 / (qp.scale as f64 * steps as f64));
+    g.ops.push(OwnedOp::Other(Op::AvgPool {
+        input: t,
+        output: pool,
+        multiplier: pm,
+        shift: ps,
+    }));
     let scalars = g.tensor(&[5], DType::I8, SCALAR_Q);
-    let sh = g.fc(&block_diag(&net.scalar_hidden), scalars, Some("scalar_hidden"), true);
+    let sh = g.fc(
+        &block_diag(&net.scalar_hidden),
+        scalars,
+        Some("scalar_hidden"),
+        true,
+    );
     let so = g.fc(&block_diag(&net.scalar_out), sh, Some("scalar_out"), true);
     let sf = g.fc(&net.scalar_fusion, so, Some("scalar_fusion"), true);
     let qc = g.range("concat");
@@ -302,7 +388,13 @@ pub fn lower(net: &FloatNet, ranges: Ranges) -> (Graph, GraphIo) {
         multipliers[k] = m;
         shifts[k] = s;
     }
-    g.ops.push(OwnedOp::Other(Op::Concat { inputs, count: 2, output: cat, multipliers, shifts }));
+    g.ops.push(OwnedOp::Other(Op::Concat {
+        inputs,
+        count: 2,
+        output: cat,
+        multipliers,
+        shifts,
+    }));
     let feat = g.fc(&net.fusion, cat, Some("features"), true);
     let mut p = feat;
     for (i, l) in net.pi.iter().enumerate() {
@@ -314,6 +406,14 @@ pub fn lower(net: &FloatNet, ranges: Ranges) -> (Graph, GraphIo) {
         v = g.fc(l, v, Some(&format!("vf{i}")), true);
     }
     let value = g.fc(&net.vf_out, v, None, false);
-    let io = GraphIo { frame, latent, history, scalars, logits, value, encoder_ops };
+    let io = GraphIo {
+        frame,
+        latent,
+        history,
+        scalars,
+        logits,
+        value,
+        encoder_ops,
+    };
     (g, io)
 }

@@ -39,7 +39,11 @@ pub enum ExportError {
     #[error("calibration needs at least one observation, got none")]
     NoCalibration,
     #[error("the network has {found} policy outputs but {config} has {expected} actions")]
-    ActionCount { config: &'static str, expected: usize, found: usize },
+    ActionCount {
+        config: &'static str,
+        expected: usize,
+        found: usize,
+    },
     #[error("the quantized graph was refused by the policy file format: {0}")]
     Format(#[from] FormatError),
 }
@@ -72,7 +76,9 @@ pub fn for_each_step(
 pub fn calibrate(net: &FloatNet, episodes: &[CalibEpisode]) -> Ranges {
     let mut ranges: Ranges = BTreeMap::new();
     let mut probe = |name: &str, v: &[f32]| {
-        let e = ranges.entry(name.to_string()).or_insert((f32::INFINITY, f32::NEG_INFINITY));
+        let e = ranges
+            .entry(name.to_string())
+            .or_insert((f32::INFINITY, f32::NEG_INFINITY));
         for x in v {
             e.0 = e.0.min(*x);
             e.1 = e.1.max(*x);

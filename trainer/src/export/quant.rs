@@ -68,7 +68,13 @@ pub fn quantize_multiplier(m: f64) -> (i32, i8) {
 /// `w` is `[channels][per]`, or with `interleaved` (depthwise `[k][k][c]`) channel-minor.
 pub fn quantize_weights(w: &[f32], channels: usize, interleaved: bool) -> (Vec<u8>, Vec<f32>) {
     let per = w.len() / channels;
-    let at = |c: usize, i: usize| if interleaved { i * channels + c } else { c * per + i };
+    let at = |c: usize, i: usize| {
+        if interleaved {
+            i * channels + c
+        } else {
+            c * per + i
+        }
+    };
     let scales: Vec<f32> = (0..channels)
         .map(|c| {
             let m = (0..per).map(|i| w[at(c, i)].abs()).fold(0f32, f32::max);
@@ -82,7 +88,9 @@ pub fn quantize_weights(w: &[f32], channels: usize, interleaved: bool) -> (Vec<u
     let mut out = vec![0u8; w.len()];
     for c in 0..channels {
         for i in 0..per {
-            let q = (w[at(c, i)] as f64 / scales[c] as f64).round().clamp(-127.0, 127.0) as i8;
+            let q = (w[at(c, i)] as f64 / scales[c] as f64)
+                .round()
+                .clamp(-127.0, 127.0) as i8;
             out[at(c, i)] = q as u8;
         }
     }
@@ -90,13 +98,20 @@ pub fn quantize_weights(w: &[f32], channels: usize, interleaved: bool) -> (Vec<u
 }
 
 /// Bias, multiplier and shift blobs for an op with per-channel weight scales.
-pub fn requant_blobs(bias: &[f32], s_in: f32, s_w: &[f32], s_out: f32) -> (Vec<u8>, Vec<u8>, Vec<u8>) {
+pub fn requant_blobs(
+    bias: &[f32],
+    s_in: f32,
+    s_w: &[f32],
+    s_out: f32,
+) -> (Vec<u8>, Vec<u8>, Vec<u8>) {
     let mut b = Vec::with_capacity(4 * bias.len());
     let mut m = Vec::with_capacity(4 * bias.len());
     let mut s = Vec::with_capacity(bias.len());
     for (c, bv) in bias.iter().enumerate() {
         let acc_scale = s_in as f64 * s_w[c] as f64;
-        let q = (*bv as f64 / acc_scale).round().clamp(i32::MIN as f64, i32::MAX as f64) as i32;
+        let q = (*bv as f64 / acc_scale)
+            .round()
+            .clamp(i32::MIN as f64, i32::MAX as f64) as i32;
         b.extend_from_slice(&q.to_le_bytes());
         let (mm, sh) = quantize_multiplier(acc_scale / s_out as f64);
         m.extend_from_slice(&mm.to_le_bytes());
@@ -142,6 +157,9 @@ mod tests {
         let w = [0.5, -1.0, 0.25, 2.0];
         let (q, s) = quantize_weights(&w, 2, false);
         assert_eq!(s, vec![1.0 / 127.0, 2.0 / 127.0]);
-        assert_eq!(q.iter().map(|b| *b as i8).collect::<Vec<_>>(), vec![64, -127, 16, 127]);
+        assert_eq!(
+            q.iter().map(|b| *b as i8).collect::<Vec<_>>(),
+            vec![64, -127, 16, 127]
+        );
     }
 }

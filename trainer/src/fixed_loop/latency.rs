@@ -149,13 +149,20 @@ impl LatencySummary {
             m.insert(k.to_string(), v.to_string());
         }
         m.insert("hz".into(), self.hz.to_string());
-        let hist: BTreeMap<String, u64> = (0..self.histogram.len())
-            .map(|i| (bucket_label(i), self.histogram[i]))
-            .filter(|(_, c)| *c > 0)
+        // An array in bucket order (a JSON object's keys would sort as text).
+        let hist: Vec<serde_json::Value> = (0..self.histogram.len())
+            .filter(|&i| self.histogram[i] > 0)
+            .map(|i| {
+                serde_json::json!({
+                    "from_us": if i == 0 { 0 } else { BUCKETS_US[i - 1] },
+                    "to_us": BUCKETS_US.get(i),
+                    "steps": self.histogram[i],
+                })
+            })
             .collect();
         m.insert(
             "compute_histogram".into(),
-            serde_json::to_string(&hist).expect("a map of numbers serializes"),
+            serde_json::Value::Array(hist).to_string(),
         );
         m
     }
@@ -234,7 +241,9 @@ mod tests {
         // 1..9 µs in [0,10), 10..19 in [10,20), 20..49, 50..99, and 100 in [100,200).
         assert_eq!(&s.histogram[..5], &[9, 10, 30, 50, 1]);
         assert_eq!(s.histogram.iter().sum::<u64>(), 100);
-        assert_eq!(s.to_map()["deadline_misses"], "1");
+        let m = s.to_map();
+        assert_eq!(m["deadline_misses"], "1");
+        assert!(m["compute_histogram"].starts_with(r#"[{"from_us":0,"steps":9,"to_us":10},"#));
         assert!(s.render().contains("1 of 100 steps missed"));
     }
 

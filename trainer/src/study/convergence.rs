@@ -58,7 +58,10 @@ pub fn efficiency(success_rate_pct: f64, rate: f64) -> f64 {
 }
 
 /// The convergence table for every method; returns `(R_max, R_tgt, rows)`.
-pub fn table(curves: &[(String, Vec<CurvePoint>)], budget: Option<u64>) -> (f64, f64, Vec<Convergence>) {
+pub fn table(
+    curves: &[(String, Vec<CurvePoint>)],
+    budget: Option<u64>,
+) -> (f64, f64, Vec<Convergence>) {
     let rmax = r_max(curves, budget).unwrap_or(0.0);
     let target = TARGET_FRACTION * rmax;
     let rows = curves
@@ -103,16 +106,28 @@ mod tests {
 
     #[test]
     fn table_uses_sixty_percent_of_the_best_curve_within_budget() {
-        let p = |s, r| CurvePoint { steps: s, mean_reward: r };
+        let p = |s, r| CurvePoint {
+            steps: s,
+            mean_reward: r,
+        };
         let curves = vec![
-            ("a".to_string(), vec![p(100, 10.0), p(200, 70.0), p(300, 100.0)]),
-            ("b".to_string(), vec![p(100, 20.0), p(200, 40.0), p(300, 59.0), p(400, 500.0)]),
+            (
+                "a".to_string(),
+                vec![p(100, 10.0), p(200, 70.0), p(300, 100.0)],
+            ),
+            (
+                "b".to_string(),
+                vec![p(100, 20.0), p(200, 40.0), p(300, 59.0), p(400, 500.0)],
+            ),
         ];
         let (rmax, tgt, rows) = table(&curves, Some(300));
         assert_eq!(rmax, 100.0);
         assert_eq!(tgt, 60.0);
         assert_eq!(rows[0].steps_to_target, Some(200));
-        assert_eq!(rows[1].steps_to_target, None, "b reaches 500 only past the budget");
+        assert_eq!(
+            rows[1].steps_to_target, None,
+            "b reaches 500 only past the budget"
+        );
         assert_eq!(rows[1].rate, 0.0);
     }
 }

@@ -29,7 +29,9 @@ pub fn mean_ci(xs: &[f64]) -> (f64, f64) {
     }
     let var = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64;
     // Two-sided 97.5 % quantiles of Student's t for 1..=10 degrees of freedom.
-    const T: [f64; 10] = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228];
+    const T: [f64; 10] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+    ];
     let t = T.get(n - 2).copied().unwrap_or(1.96);
     (m, t * (var / n as f64).sqrt())
 }
@@ -46,7 +48,11 @@ pub fn mean_curves(runs: &[RunResult]) -> BTreeMap<String, Vec<(u64, f64, f64)>>
             let n = rs.iter().map(|r| r.curve.len()).min().unwrap_or(0);
             let pts = (0..n)
                 .filter_map(|i| {
-                    let xs: Vec<f64> = rs.iter().map(|r| r.curve[i].mean_reward).filter(|v| v.is_finite()).collect();
+                    let xs: Vec<f64> = rs
+                        .iter()
+                        .map(|r| r.curve[i].mean_reward)
+                        .filter(|v| v.is_finite())
+                        .collect();
                     (xs.len() == rs.len()).then(|| {
                         let (m, h) = mean_ci(&xs);
                         (rs[0].curve[i].steps, m, h)
@@ -65,19 +71,37 @@ fn paper_label(c: &str) -> String {
 }
 
 /// The convergence table (SPEC §7) on the seed-mean curves. Returns markdown and the rates.
-pub fn convergence_md(curves: &BTreeMap<String, Vec<(u64, f64, f64)>>) -> (String, BTreeMap<String, (Option<u64>, f64)>) {
+pub fn convergence_md(
+    curves: &BTreeMap<String, Vec<(u64, f64, f64)>>,
+) -> (String, BTreeMap<String, (Option<u64>, f64)>) {
     let as_points: Vec<(String, Vec<CurvePoint>)> = curves
         .iter()
-        .map(|(c, v)| (c.clone(), v.iter().map(|(s, m, _)| CurvePoint { steps: *s, mean_reward: *m }).collect()))
+        .map(|(c, v)| {
+            (
+                c.clone(),
+                v.iter()
+                    .map(|(s, m, _)| CurvePoint {
+                        steps: *s,
+                        mean_reward: *m,
+                    })
+                    .collect(),
+            )
+        })
         .collect();
     let (rmax, tgt, rows) = convergence::table(&as_points, None);
     let mut s = String::new();
-    let _ = writeln!(s, "## Convergence\n\nR_max = {rmax:.2}, R_tgt = 0.6 R_max = {tgt:.2} (seed-mean curves).\n");
+    let _ = writeln!(
+        s,
+        "## Convergence\n\nR_max = {rmax:.2}, R_tgt = 0.6 R_max = {tgt:.2} (seed-mean curves).\n"
+    );
     let _ = writeln!(s, "| method | T_i (steps) | rate 1/T_i |");
     let _ = writeln!(s, "|---|---:|---:|");
     let mut rates = BTreeMap::new();
     for r in rows {
-        let t = r.steps_to_target.map(|t| t.to_string()).unwrap_or_else(|| "never".into());
+        let t = r
+            .steps_to_target
+            .map(|t| t.to_string())
+            .unwrap_or_else(|| "never".into());
         let _ = writeln!(s, "| {} | {} | {:.4e} |", paper_label(&r.method), t, r.rate);
         rates.insert(r.method.clone(), (r.steps_to_target, r.rate));
     }
@@ -95,7 +119,9 @@ fn spread(runs: &[RunResult], f: impl Fn(&Stats) -> f64) -> BTreeMap<(String, St
         let Some(e) = &r.eval else { continue };
         for cat in CATEGORY_ORDER {
             if let Some(s) = category_of(e, cat) {
-                acc.entry((r.config.clone(), cat.to_string())).or_default().push(f(s));
+                acc.entry((r.config.clone(), cat.to_string()))
+                    .or_default()
+                    .push(f(s));
             }
         }
     }
@@ -122,8 +148,22 @@ pub fn eval_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64)>)
     };
     let mut s = String::from("## Evaluation (mean ± 95 % CI over seeds)\n\n");
     for (title, a, pa, b, pb, eff) in [
-        ("Reward, success rate (%) and efficiency", &reward, 1, &sr, 0, true),
-        ("Episode length (steps) and lane deviation (m)", &len, 1, &dev, 3, false),
+        (
+            "Reward, success rate (%) and efficiency",
+            &reward,
+            1,
+            &sr,
+            0,
+            true,
+        ),
+        (
+            "Episode length (steps) and lane deviation (m)",
+            &len,
+            1,
+            &dev,
+            3,
+            false,
+        ),
     ] {
         let _ = writeln!(s, "### {title}\n");
         let mut head = String::from("| method |");
@@ -148,7 +188,10 @@ pub fn eval_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64)>)
             for cat in CATEGORY_ORDER {
                 let _ = write!(s, " {} | {} |", cell(a, c, cat, pa), cell(b, c, cat, pb));
                 if eff {
-                    let srm = sr.get(&(c.clone(), cat.to_string())).map(|v| v.0).unwrap_or(0.0);
+                    let srm = sr
+                        .get(&(c.clone(), cat.to_string()))
+                        .map(|v| v.0)
+                        .unwrap_or(0.0);
                     let rate = rates.get(c).map(|r| r.1).unwrap_or(0.0);
                     let _ = write!(s, " {:.2} |", convergence::efficiency(srm, rate));
                 }
@@ -165,7 +208,10 @@ pub fn eval_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64)>)
 pub fn summary_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64)>) -> String {
     let mut s = String::from("## Against the paper's headline results (SPEC §8)\n\n");
     let t = |c: &str| rates.get(c).and_then(|r| r.0);
-    let fmt_t = |c: &str| t(c).map(|v| format!("{v} steps")).unwrap_or_else(|| "never".into());
+    let fmt_t = |c: &str| {
+        t(c).map(|v| format!("{v} steps"))
+            .unwrap_or_else(|| "never".into())
+    };
     let has = |c: &str| rates.contains_key(c);
     if has("rel-0.5") && has("f-0.5") {
         let agree = match (t("rel-0.5"), t("f-0.5")) {
@@ -195,9 +241,18 @@ pub fn summary_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64
     }
     let full_a: BTreeMap<String, f64> = {
         let sr = spread(runs, |st| st.success_rate_pct);
-        sr.into_iter().filter(|((_, cat), _)| cat == "Full Route").map(|((c, _), v)| (c, v.0)).collect()
+        sr.into_iter()
+            .filter(|((_, cat), _)| cat == "Full Route")
+            .map(|((c, _), v)| (c, v.0))
+            .collect()
     };
-    for (c, paper) in [("fix-21012", 100.0), ("f-0.5", 100.0), ("dyn-0.5", 100.0), ("rel-0.5", 80.0), ("rel-1.0", 40.0)] {
+    for (c, paper) in [
+        ("fix-21012", 100.0),
+        ("f-0.5", 100.0),
+        ("dyn-0.5", 100.0),
+        ("rel-0.5", 80.0),
+        ("rel-1.0", 40.0),
+    ] {
         if let Some(ours) = full_a.get(c) {
             let agree = (ours - paper).abs() <= 20.0;
             let _ = writeln!(
@@ -215,9 +270,16 @@ pub fn summary_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64
 }
 
 /// Draws the seed-mean training curves with their 95 % bands, as PNG and SVG.
-pub fn draw_curves(curves: &BTreeMap<String, Vec<(u64, f64, f64)>>, png: &Path, svg: &Path) -> Result<(), String> {
+pub fn draw_curves(
+    curves: &BTreeMap<String, Vec<(u64, f64, f64)>>,
+    png: &Path,
+    svg: &Path,
+) -> Result<(), String> {
     use plotters::prelude::*;
-    fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, curves: &BTreeMap<String, Vec<(u64, f64, f64)>>) -> Result<(), String>
+    fn draw<DB: DrawingBackend>(
+        root: DrawingArea<DB, plotters::coord::Shift>,
+        curves: &BTreeMap<String, Vec<(u64, f64, f64)>>,
+    ) -> Result<(), String>
     where
         DB::ErrorType: 'static,
     {
@@ -226,9 +288,16 @@ pub fn draw_curves(curves: &BTreeMap<String, Vec<(u64, f64, f64)>>, png: &Path, 
         let xmax = pts.clone().map(|p| p.0).max().unwrap_or(1).max(1) as f64;
         let lo = pts.clone().map(|p| p.1 - p.2).fold(f64::INFINITY, f64::min);
         let hi = pts.map(|p| p.1 + p.2).fold(f64::NEG_INFINITY, f64::max);
-        let (lo, hi) = if lo.is_finite() && hi > lo { (lo, hi) } else { (0.0, 1.0) };
+        let (lo, hi) = if lo.is_finite() && hi > lo {
+            (lo, hi)
+        } else {
+            (0.0, 1.0)
+        };
         let mut chart = ChartBuilder::on(&root)
-            .caption("Mean episode reward (mean and 95 % band over seeds)", ("sans-serif", 20))
+            .caption(
+                "Mean episode reward (mean and 95 % band over seeds)",
+                ("sans-serif", 20),
+            )
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(60)
@@ -244,12 +313,19 @@ pub fn draw_curves(curves: &BTreeMap<String, Vec<(u64, f64, f64)>>, png: &Path, 
             let colour = Palette99::pick(i);
             let mut band: Vec<(f64, f64)> = v.iter().map(|p| (p.0 as f64, p.1 + p.2)).collect();
             band.extend(v.iter().rev().map(|p| (p.0 as f64, p.1 - p.2)));
-            chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2)))).map_err(|e| e.to_string())?;
             chart
-                .draw_series(LineSeries::new(v.iter().map(|p| (p.0 as f64, p.1)), colour.stroke_width(2)))
+                .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2))))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(LineSeries::new(
+                    v.iter().map(|p| (p.0 as f64, p.1)),
+                    colour.stroke_width(2),
+                ))
                 .map_err(|e| e.to_string())?
                 .label(paper_label(c))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()
@@ -261,10 +337,16 @@ pub fn draw_curves(curves: &BTreeMap<String, Vec<(u64, f64, f64)>>, png: &Path, 
         root.present().map_err(|e| e.to_string())
     }
     let tmp_png = png.with_extension("png.tmp");
-    draw(BitMapBackend::new(&tmp_png, (1000, 600)).into_drawing_area(), curves)?;
+    draw(
+        BitMapBackend::new(&tmp_png, (1000, 600)).into_drawing_area(),
+        curves,
+    )?;
     std::fs::rename(&tmp_png, png).map_err(|e| e.to_string())?;
     let tmp_svg = svg.with_extension("svg.tmp");
-    draw(SVGBackend::new(&tmp_svg, (1000, 600)).into_drawing_area(), curves)?;
+    draw(
+        SVGBackend::new(&tmp_svg, (1000, 600)).into_drawing_area(),
+        curves,
+    )?;
     std::fs::rename(&tmp_svg, svg).map_err(|e| e.to_string())
 }
 
@@ -283,10 +365,23 @@ mod tests {
 
     #[test]
     fn curves_align_by_update_and_average_over_seeds() {
-        let p = |s, r| CurvePoint { steps: s, mean_reward: r };
+        let p = |s, r| CurvePoint {
+            steps: s,
+            mean_reward: r,
+        };
         let runs = vec![
-            RunResult { config: "rel-0.5".into(), seed: 0, curve: vec![p(10, 1.0), p(20, 3.0), p(30, 9.0)], eval: None },
-            RunResult { config: "rel-0.5".into(), seed: 1, curve: vec![p(10, 3.0), p(20, 5.0)], eval: None },
+            RunResult {
+                config: "rel-0.5".into(),
+                seed: 0,
+                curve: vec![p(10, 1.0), p(20, 3.0), p(30, 9.0)],
+                eval: None,
+            },
+            RunResult {
+                config: "rel-0.5".into(),
+                seed: 1,
+                curve: vec![p(10, 3.0), p(20, 5.0)],
+                eval: None,
+            },
         ];
         let c = mean_curves(&runs);
         let v = &c["rel-0.5"];
