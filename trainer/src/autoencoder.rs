@@ -147,7 +147,11 @@ pub struct Autoencoder {
 
 /// Collects frames with the reference driver plus correlated steering noise, each collector
 /// on its own environment and seed (deterministic whatever the scheduling).
-pub fn collect_frames(factory: &EnvFactory, cfg: &AeConfig, seed: u64) -> Vec<Box<[u8; FRAME_LEN]>> {
+pub fn collect_frames(
+    factory: &EnvFactory,
+    cfg: &AeConfig,
+    seed: u64,
+) -> Vec<Box<[u8; FRAME_LEN]>> {
     let per = cfg.frames.div_ceil(cfg.collectors.max(1));
     let parts: Vec<Vec<Box<[u8; FRAME_LEN]>>> = (0..cfg.collectors.max(1))
         .into_par_iter()
@@ -183,7 +187,11 @@ pub fn collect_frames(factory: &EnvFactory, cfg: &AeConfig, seed: u64) -> Vec<Bo
 /// Per-frame MSE summed over pixels then averaged (row reductions are deterministic).
 fn mse(recon: Tensor<4>, target: Tensor<4>) -> Tensor<1> {
     let [b, c, h, w] = recon.dims();
-    (recon - target).square().reshape([b, c * h * w]).mean_dim(1).mean()
+    (recon - target)
+        .square()
+        .reshape([b, c * h * w])
+        .mean_dim(1)
+        .mean()
 }
 
 pub struct PretrainReport {
@@ -214,10 +222,18 @@ pub fn pretrain(
     // Every tenth frame is held out (frames are consecutive per collector, so a contiguous
     // split would hold out one stretch of road).
     let (val, train): (Vec<&[u8; FRAME_LEN]>, Vec<&[u8; FRAME_LEN]>) = if frames.len() < 2 {
-        (frames.iter().map(|f| &**f).collect(), frames.iter().map(|f| &**f).collect())
+        (
+            frames.iter().map(|f| &**f).collect(),
+            frames.iter().map(|f| &**f).collect(),
+        )
     } else {
         let v = frames.iter().step_by(10).map(|f| &**f).collect();
-        let t = frames.iter().enumerate().filter(|(i, _)| i % 10 != 0).map(|(_, f)| &**f).collect();
+        let t = frames
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % 10 != 0)
+            .map(|(_, f)| &**f)
+            .collect();
         (v, t)
     };
     let mut optim = AdamConfig::new().init();
@@ -268,11 +284,19 @@ pub fn eval_loss(model: &Autoencoder, frames: &[&[u8; FRAME_LEN]]) -> f32 {
 }
 
 /// Writes `frames` (top row) beside their reconstructions (bottom row) as a PNG.
-pub fn write_reconstructions(path: &Path, model: &Autoencoder, frames: &[&[u8]]) -> std::io::Result<()> {
+pub fn write_reconstructions(
+    path: &Path,
+    model: &Autoencoder,
+    frames: &[&[u8]],
+) -> std::io::Result<()> {
     let m = model.valid();
     let dev = crate::nn::infer_device();
     let x = frames_to_tensor(frames, [64, 64, 3], &dev);
-    let r = to_vec(m.decoder.forward(m.encoder.forward(x)).permute([0, 2, 3, 1]));
+    let r = to_vec(
+        m.decoder
+            .forward(m.encoder.forward(x))
+            .permute([0, 2, 3, 1]),
+    );
     let n = frames.len();
     let (w, h) = (n * 66, 2 * 66);
     let mut img = vec![255u8; w * h * 3];
@@ -283,7 +307,8 @@ pub fn write_reconstructions(path: &Path, model: &Autoencoder, frames: &[&[u8]])
                     let src = (y * 64 + xx) * 3 + c;
                     img[((1 + y) * w + i * 66 + 1 + xx) * 3 + c] = f[src];
                     let v = r[i * FRAME_LEN + src];
-                    img[((67 + y) * w + i * 66 + 1 + xx) * 3 + c] = (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+                    img[((67 + y) * w + i * 66 + 1 + xx) * 3 + c] =
+                        (v.clamp(0.0, 1.0) * 255.0).round() as u8;
                 }
             }
         }
@@ -323,7 +348,11 @@ mod tests {
         };
         let frames = collect_frames(&factory, &cfg, 1);
         assert_eq!(frames.len(), 64);
-        assert_eq!(frames, collect_frames(&factory, &cfg, 1), "collection is deterministic");
+        assert_eq!(
+            frames,
+            collect_frames(&factory, &cfg, 1),
+            "collection is deterministic"
+        );
         let rep = pretrain(&arch, &frames, &cfg, 5, |_, _| {});
         let first = rep.curve[0].1;
         let last = rep.curve.last().unwrap().1;

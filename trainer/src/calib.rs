@@ -42,7 +42,11 @@ pub fn run_episode(
     let n = config.action_count();
     for _ in 0..max_steps {
         ep.steps.push((obs.frame.clone(), obs.scalars));
-        let z = to_vec(encoder.forward(frames_to_tensor(&[obs.frame.as_slice()], [64, 64, 3], device)));
+        let z = to_vec(encoder.forward(frames_to_tensor(
+            &[obs.frame.as_slice()],
+            [64, 64, 3],
+            device,
+        )));
         if hist.is_empty() {
             hist = vec![z; stack];
         } else {

@@ -26,7 +26,9 @@ pub enum CheckpointError {
         expected: String,
         found: String,
     },
-    #[error("{path}: not a run directory (no {missing}); expected the --out folder of `reins train`")]
+    #[error(
+        "{path}: not a run directory (no {missing}); expected the --out folder of `reins train`"
+    )]
     NotARun { path: PathBuf, missing: String },
 }
 
@@ -39,7 +41,10 @@ pub fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '
 
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp"));
     std::fs::write(&tmp, bytes)?;
     std::fs::rename(&tmp, path)
@@ -90,7 +95,8 @@ pub fn latest(run: &Path) -> Result<PathBuf, CheckpointError> {
     }
     let name = std::fs::read_to_string(&latest).map_err(io_err(&latest))?;
     let name = name.trim();
-    if !(name.starts_with('u') && name.len() == 7 && name[1..].bytes().all(|b| b.is_ascii_digit())) {
+    if !(name.starts_with('u') && name.len() == 7 && name[1..].bytes().all(|b| b.is_ascii_digit()))
+    {
         return Err(CheckpointError::Corrupt {
             path: latest,
             expected: "a checkpoint name like u000010".into(),
@@ -109,7 +115,10 @@ pub fn latest(run: &Path) -> Result<PathBuf, CheckpointError> {
 }
 
 /// Reads and parses a JSON file, naming it in every error.
-pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path, what: &str) -> Result<T, CheckpointError> {
+pub fn read_json<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    what: &str,
+) -> Result<T, CheckpointError> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
     serde_json::from_str(&text).map_err(|e| CheckpointError::Corrupt {
         path: path.to_path_buf(),
@@ -125,7 +134,10 @@ mod tests {
     #[test]
     fn latest_names_the_committed_checkpoint_and_rejects_garbage() {
         let d = tempfile::tempdir().unwrap();
-        assert!(matches!(latest(d.path()), Err(CheckpointError::NotARun { .. })));
+        assert!(matches!(
+            latest(d.path()),
+            Err(CheckpointError::NotARun { .. })
+        ));
         let t = begin(d.path(), 3).unwrap();
         std::fs::write(t.join("x"), b"1").unwrap();
         let c = commit(d.path(), &t, 3).unwrap();

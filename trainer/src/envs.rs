@@ -166,7 +166,10 @@ impl DrivingEnv for ToyLane {
     }
 
     fn expert(&self) -> (f32, f32) {
-        ((-0.5 * self.offset - 2.0 * self.heading).clamp(-1.0, 1.0), 0.2)
+        (
+            (-0.5 * self.offset - 2.0 * self.heading).clamp(-1.0, 1.0),
+            0.2,
+        )
     }
 }
 

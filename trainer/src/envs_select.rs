@@ -14,7 +14,9 @@ pub enum EnvSelectError {
 pub fn factory(env: &str, map: Option<&str>) -> Result<Box<EnvFactory>, EnvSelectError> {
     match env {
         "sim" => Ok(sim_factory(map)?),
-        "toy" => Ok(Box::new(|_i| Box::new(ToyLane::default()) as Box<dyn DrivingEnv>)),
+        "toy" => Ok(Box::new(|_i| {
+            Box::new(ToyLane::default()) as Box<dyn DrivingEnv>
+        })),
         other => Err(EnvSelectError::Unknown(other.to_string())),
     }
 }

@@ -37,7 +37,11 @@ impl FrameEncoder {
     pub fn encode(&self, frames: &[&[u8]]) -> Vec<Vec<f32>> {
         let mut out = Vec::with_capacity(frames.len());
         for chunk in frames.chunks(64) {
-            let z = to_vec(self.encoder.forward(frames_to_tensor(chunk, [64, 64, 3], &self.device)));
+            let z = to_vec(self.encoder.forward(frames_to_tensor(
+                chunk,
+                [64, 64, 3],
+                &self.device,
+            )));
             out.extend(z.chunks(self.latent).map(|c| c.to_vec()));
         }
         out
@@ -110,13 +114,20 @@ impl VecEnv {
                 route: 0,
             })
             .collect();
-        let obs: Vec<Obs> = slots.iter_mut().map(|s| start_episode(s, config, rng)).collect();
+        let obs: Vec<Obs> = slots
+            .iter_mut()
+            .map(|s| start_episode(s, config, rng))
+            .collect();
         let frames: Vec<&[u8]> = obs.iter().map(|o| o.frame.as_slice()).collect();
         for ((s, z), o) in slots.iter_mut().zip(enc.encode(&frames)).zip(&obs) {
             s.stack = std::iter::repeat_n(z, stack).collect();
             s.scalars = o.scalars;
         }
-        VecEnv { slots, config, stack }
+        VecEnv {
+            slots,
+            config,
+            stack,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -129,7 +140,12 @@ impl VecEnv {
 
     /// Appends every environment's stacked latents (oldest first) to `latents`, its scalars and
     /// its mask.
-    pub fn observe(&self, latents: &mut Vec<f32>, scalars: &mut Vec<[f32; 5]>, masks: &mut Vec<Mask>) {
+    pub fn observe(
+        &self,
+        latents: &mut Vec<f32>,
+        scalars: &mut Vec<[f32; 5]>,
+        masks: &mut Vec<Mask>,
+    ) {
         for s in &self.slots {
             for z in &s.stack {
                 latents.extend_from_slice(z);
@@ -141,7 +157,12 @@ impl VecEnv {
 
     /// Applies one action per environment, in parallel; finished episodes restart at once
     /// (route and seed from `rng`, in environment order); new frames are encoded in one batch.
-    pub fn step(&mut self, actions: &[usize], rng: &mut ChaCha8Rng, enc: &FrameEncoder) -> Vec<SlotStep> {
+    pub fn step(
+        &mut self,
+        actions: &[usize],
+        rng: &mut ChaCha8Rng,
+        enc: &FrameEncoder,
+    ) -> Vec<SlotStep> {
         let config = self.config;
         let results: Vec<(Obs, f32, Option<Outcome>)> = self
             .slots
@@ -167,7 +188,11 @@ impl VecEnv {
                 route: s.route,
                 reason: out.reason,
             });
-            let o = if episode.is_some() { start_episode(s, config, rng) } else { o };
+            let o = if episode.is_some() {
+                start_episode(s, config, rng)
+            } else {
+                o
+            };
             restarted.push(episode.is_some());
             steps.push(SlotStep {
                 reward,
@@ -177,7 +202,13 @@ impl VecEnv {
             obs.push(o);
         }
         let frames: Vec<&[u8]> = obs.iter().map(|o| o.frame.as_slice()).collect();
-        for (((s, z), o), fresh) in self.slots.iter_mut().zip(enc.encode(&frames)).zip(&obs).zip(restarted) {
+        for (((s, z), o), fresh) in self
+            .slots
+            .iter_mut()
+            .zip(enc.encode(&frames))
+            .zip(&obs)
+            .zip(restarted)
+        {
             if fresh {
                 s.stack = std::iter::repeat_n(z, self.stack).collect();
             } else {
@@ -205,13 +236,22 @@ impl VecEnv {
     }
 
     /// Makes the environments and restores them from `states` (no episode is started).
-    pub fn restore(factory: &EnvFactory, config: ActionConfig, stack: usize, states: &[SlotState]) -> Result<VecEnv, String> {
+    pub fn restore(
+        factory: &EnvFactory,
+        config: ActionConfig,
+        stack: usize,
+        states: &[SlotState],
+    ) -> Result<VecEnv, String> {
         let mut slots = Vec::with_capacity(states.len());
         for (i, st) in states.iter().enumerate() {
             let mut env = factory(i);
-            env.restore(&st.env).map_err(|e| format!("environment {i}: {e}"))?;
+            env.restore(&st.env)
+                .map_err(|e| format!("environment {i}: {e}"))?;
             if st.stack.len() != stack {
-                return Err(format!("environment {i}: {} latents in the stack, expected {stack}", st.stack.len()));
+                return Err(format!(
+                    "environment {i}: {} latents in the stack, expected {stack}",
+                    st.stack.len()
+                ));
             }
             slots.push(Slot {
                 env,
@@ -225,7 +265,11 @@ impl VecEnv {
                 route: st.route,
             });
         }
-        Ok(VecEnv { slots, config, stack })
+        Ok(VecEnv {
+            slots,
+            config,
+            stack,
+        })
     }
 }
 

@@ -15,7 +15,7 @@ pub enum SimEnvError {
     Map {
         map: String,
         #[source]
-        source: sim::SimError,
+        source: Box<sim::SimError>,
     },
     #[error("map {map:?}: route {route} is missing from its route set (expected the training sections B1..B4)")]
     MissingRoute { map: String, route: String },
@@ -64,7 +64,8 @@ impl DrivingEnv for SimEnv {
     }
 
     fn restore(&mut self, state: &serde_json::Value) -> Result<(), String> {
-        let st: EnvState = serde_json::from_value(state.clone()).map_err(|e| format!("not a simulator state: {e}"))?;
+        let st: EnvState = serde_json::from_value(state.clone())
+            .map_err(|e| format!("not a simulator state: {e}"))?;
         let route = self
             .routes
             .iter()
@@ -89,10 +90,19 @@ pub fn sim_factory(map: Option<&str>) -> Result<Box<EnvFactory>, SimEnvError> {
 }
 
 /// Like [`sim_factory`], with `reset(i, ..)` starting on `route_names[i]`.
-pub fn sim_factory_on(map: Option<&str>, route_names: &[&str]) -> Result<Box<EnvFactory>, SimEnvError> {
+pub fn sim_factory_on(
+    map: Option<&str>,
+    route_names: &[&str],
+) -> Result<Box<EnvFactory>, SimEnvError> {
     let name = map.unwrap_or("default").to_string();
-    let m = sim::maps::load(&name).map_err(|source| SimEnvError::Map { map: name.clone(), source })?;
-    let set = RouteSet::default_for(&m).map_err(|source| SimEnvError::Map { map: name.clone(), source })?;
+    let m = sim::maps::load(&name).map_err(|source| SimEnvError::Map {
+        map: name.clone(),
+        source: Box::new(source),
+    })?;
+    let set = RouteSet::default_for(&m).map_err(|source| SimEnvError::Map {
+        map: name.clone(),
+        source: Box::new(source),
+    })?;
     let mut routes = Vec::new();
     for &r in route_names {
         let route = set.get(r).ok_or_else(|| SimEnvError::MissingRoute {
@@ -106,7 +116,7 @@ pub fn sim_factory_on(map: Option<&str>, route_names: &[&str]) -> Result<Box<Env
     let vehicle = VehicleParams::default();
     Ok(Box::new(move |_i| {
         Box::new(SimEnv {
-            env: Env::new(map.clone(), vehicle.clone(), EnvConfig::default()),
+            env: Env::new(map.clone(), vehicle, EnvConfig::default()),
             routes: routes.clone(),
             driver: PurePursuit::default(),
         }) as Box<dyn DrivingEnv>
@@ -116,7 +126,13 @@ pub fn sim_factory_on(map: Option<&str>, route_names: &[&str]) -> Result<Box<Env
 /// The map's full route set (evaluation and calibration use the held-out routes).
 pub fn load_map(map: Option<&str>) -> Result<(Arc<Map>, RouteSet), SimEnvError> {
     let name = map.unwrap_or("default").to_string();
-    let m = sim::maps::load(&name).map_err(|source| SimEnvError::Map { map: name.clone(), source })?;
-    let set = RouteSet::default_for(&m).map_err(|source| SimEnvError::Map { map: name.clone(), source })?;
+    let m = sim::maps::load(&name).map_err(|source| SimEnvError::Map {
+        map: name.clone(),
+        source: Box::new(source),
+    })?;
+    let set = RouteSet::default_for(&m).map_err(|source| SimEnvError::Map {
+        map: name.clone(),
+        source: Box::new(source),
+    })?;
     Ok((Arc::new(m), set))
 }

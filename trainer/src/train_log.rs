@@ -112,7 +112,11 @@ pub fn plot_lines(
             .map_err(|e| e.to_string())?;
         for (i, (name, s)) in series.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba();
-            let data: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            let data: Vec<(f64, f64)> = s
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
             chart
                 .draw_series(LineSeries::new(data, color.stroke_width(2)))
                 .map_err(|e| e.to_string())?
@@ -132,6 +136,15 @@ pub fn plot_lines(
 
 /// The reward curve of a run (mean episode reward over the last 100 episodes vs steps).
 pub fn plot_reward(path: &Path, label: &str, rows: &[UpdateRow]) -> Result<(), String> {
-    let s: Vec<(f64, f64)> = rows.iter().map(|r| (r.steps as f64, r.mean_reward)).collect();
-    plot_lines(path, &format!("{label}: mean episode reward (last 100)"), "env steps", "reward", &[(label, s)])
+    let s: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (r.steps as f64, r.mean_reward))
+        .collect();
+    plot_lines(
+        path,
+        &format!("{label}: mean episode reward (last 100)"),
+        "env steps",
+        "reward",
+        &[(label, s)],
+    )
 }

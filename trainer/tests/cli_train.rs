@@ -4,6 +4,8 @@
 
 #[path = "../src/cli/export.rs"]
 mod export;
+// train.rs calls pretrain_into; this test never calls `pretrain::run` itself.
+#[allow(dead_code)]
 #[path = "../src/cli/pretrain.rs"]
 mod pretrain;
 #[path = "../src/cli/train.rs"]
@@ -34,11 +36,24 @@ fn every_label_trains_on_the_tiny_preset() {
         let code = train::run(train_args(c.label(), d.path(), 512)).unwrap();
         assert_eq!(code, std::process::ExitCode::SUCCESS, "{}", c.label());
         let csv = std::fs::read_to_string(d.path().join("train.csv")).unwrap();
-        assert_eq!(csv.lines().count(), 1 + 4, "{}: header + 4 updates\n{csv}", c.label());
+        assert_eq!(
+            csv.lines().count(),
+            1 + 4,
+            "{}: header + 4 updates\n{csv}",
+            c.label()
+        );
         assert!(d.path().join("reward.png").is_file(), "{}", c.label());
-        assert!(trainer::checkpoint::latest(d.path()).is_ok(), "{}", c.label());
+        assert!(
+            trainer::checkpoint::latest(d.path()).is_ok(),
+            "{}",
+            c.label()
+        );
         for f in ["encoder.bpk", "ae_loss.csv", "ae_loss.png", "recon.png"] {
-            assert!(d.path().join("pretrain").join(f).is_file(), "{}: pretrain/{f}", c.label());
+            assert!(
+                d.path().join("pretrain").join(f).is_file(),
+                "{}: pretrain/{f}",
+                c.label()
+            );
         }
     }
 }
@@ -47,7 +62,9 @@ fn every_label_trains_on_the_tiny_preset() {
 fn rerunning_into_a_used_folder_is_refused_and_resume_finishes_it() {
     let d = tempfile::tempdir().unwrap();
     train::run(train_args("dyn-0.5", d.path(), 256)).unwrap();
-    let e = train::run(train_args("dyn-0.5", d.path(), 256)).unwrap_err().to_string();
+    let e = train::run(train_args("dyn-0.5", d.path(), 256))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("--resume"), "{e}");
     // A finished run resumes to the same end without training further.
     let mut a = train_args("dyn-0.5", d.path(), 256);

@@ -102,13 +102,20 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     }
     // And training did change the weights (the comparison is not of two untouched nets).
     let fresh = Trainer::new(spec("rel-0.5"), &encoder, &factory).unwrap();
-    assert_ne!(weights(&fresh.head), wa, "four updates left the weights unchanged");
+    assert_ne!(
+        weights(&fresh.head),
+        wa,
+        "four updates left the weights unchanged"
+    );
 }
 
 #[test]
 fn resume_names_the_missing_or_corrupt_file() {
     let dir = tempfile::tempdir().unwrap();
-    let e = Trainer::resume(dir.path(), &factory).err().expect("an empty folder is no run").to_string();
+    let e = Trainer::resume(dir.path(), &factory)
+        .err()
+        .expect("an empty folder is no run")
+        .to_string();
     assert!(e.contains("run.json"), "{e}");
 
     let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
@@ -117,16 +124,28 @@ fn resume_names_the_missing_or_corrupt_file() {
     t.step_update();
     let ck = t.checkpoint(dir.path()).unwrap();
     std::fs::write(ck.join("state.json"), b"{").unwrap();
-    let e = Trainer::resume(dir.path(), &factory).err().expect("corrupt state").to_string();
-    assert!(e.contains("state.json") && e.contains("invalid JSON"), "{e}");
+    let e = Trainer::resume(dir.path(), &factory)
+        .err()
+        .expect("corrupt state")
+        .to_string();
+    assert!(
+        e.contains("state.json") && e.contains("invalid JSON"),
+        "{e}"
+    );
     std::fs::write(ck.join("head.bpk"), b"not a burnpack").unwrap();
-    let e = Trainer::resume(dir.path(), &factory).err().expect("corrupt head").to_string();
+    let e = Trainer::resume(dir.path(), &factory)
+        .err()
+        .expect("corrupt head")
+        .to_string();
     assert!(e.contains("head.bpk") && e.contains("policy head"), "{e}");
 }
 
 #[test]
 fn unknown_config_label_is_named() {
     let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
-    let e = Trainer::new(spec("rel-0.7"), &encoder, &factory).err().expect("bad label").to_string();
+    let e = Trainer::new(spec("rel-0.7"), &encoder, &factory)
+        .err()
+        .expect("bad label")
+        .to_string();
     assert!(e.contains("rel-0.7") && e.contains("rel-0.5"), "{e}");
 }

@@ -58,7 +58,16 @@ fn trainer_fields() -> anyhow::Result<serde_json::Map<String, serde_json::Value>
     match serde_json::to_value(&b)? {
         serde_json::Value::Object(m) => Ok(m
             .into_iter()
-            .map(|(k, v)| (if k.starts_with("trainer_") { k } else { format!("trainer_{k}") }, v))
+            .map(|(k, v)| {
+                (
+                    if k.starts_with("trainer_") {
+                        k
+                    } else {
+                        format!("trainer_{k}")
+                    },
+                    v,
+                )
+            })
             .collect()),
         _ => unreachable!("a struct serialises to an object"),
     }

@@ -42,7 +42,9 @@ fn conv_bn(cb: &ConvBn) -> Conv {
     let mean = to_vec(cb.bn.running_mean.value());
     let var = to_vec(cb.bn.running_var.value());
     let eps = cb.bn.epsilon as f32;
-    let scale: Vec<f32> = (0..cout).map(|c| gamma[c] / (var[c] + eps).sqrt()).collect();
+    let scale: Vec<f32> = (0..cout)
+        .map(|c| gamma[c] / (var[c] + eps).sqrt())
+        .collect();
     let b: Vec<f32> = (0..cout).map(|c| beta[c] - mean[c] * scale[c]).collect();
     let mut out = vec![0f32; w.len()];
     for co in 0..cout {

@@ -16,7 +16,14 @@ pub struct ConvBn {
 }
 
 impl ConvBn {
-    fn new(init: &mut Init, cin: usize, cout: usize, k: usize, stride: usize, depthwise: bool) -> ConvBn {
+    fn new(
+        init: &mut Init,
+        cin: usize,
+        cout: usize,
+        k: usize,
+        stride: usize,
+        depthwise: bool,
+    ) -> ConvBn {
         let groups = if depthwise { cin } else { 1 };
         ConvBn {
             conv: init.conv2d(cin, cout, k, stride, groups),
@@ -71,7 +78,14 @@ pub struct Encoder {
 
 impl Encoder {
     pub fn new(arch: &ArchSpec, init: &mut Init) -> Encoder {
-        let stem = ConvBn::new(init, arch.frame[2] as usize, arch.stem as usize, 3, 2, false);
+        let stem = ConvBn::new(
+            init,
+            arch.frame[2] as usize,
+            arch.stem as usize,
+            3,
+            2,
+            false,
+        );
         let mut c = arch.stem as usize;
         let mut blocks = Vec::new();
         for bs in &arch.blocks {
@@ -89,7 +103,11 @@ impl Encoder {
             c = bs.out as usize;
         }
         let latent = init.linear(arch.flat(), arch.latent as usize, RELU_GAIN);
-        Encoder { stem, blocks, latent }
+        Encoder {
+            stem,
+            blocks,
+            latent,
+        }
     }
 
     /// The last feature map, NCHW.
@@ -118,5 +136,6 @@ pub fn frames_to_tensor(frames: &[&[u8]], hwc: [usize; 3], device: &Device) -> T
     for f in frames {
         v.extend(f.iter().map(|b| *b as f32 / 255.0));
     }
-    Tensor::<4>::from_data(TensorData::new(v, [frames.len(), h, w, c]), device).permute([0, 3, 1, 2])
+    Tensor::<4>::from_data(TensorData::new(v, [frames.len(), h, w, c]), device)
+        .permute([0, 3, 1, 2])
 }

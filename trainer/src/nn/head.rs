@@ -58,7 +58,10 @@ impl ScalarMlps {
     /// `s`: `[B, 5]` -> `[B, 5 * out]` (scalar k's outputs at `k * out ..`).
     pub fn forward(&self, s: Tensor<2>) -> Tensor<2> {
         let [b, _] = s.dims();
-        let h = relu(s.unsqueeze_dim::<3>(2) * self.w1.val().unsqueeze_dim(0) + self.b1.val().unsqueeze_dim(0));
+        let h = relu(
+            s.unsqueeze_dim::<3>(2) * self.w1.val().unsqueeze_dim(0)
+                + self.b1.val().unsqueeze_dim(0),
+        );
         let o = h.swap_dims(0, 1).matmul(self.w2.val()).swap_dims(0, 1); // [B, 5, out]
         let o = relu(o + self.b2.val().unsqueeze_dim(0));
         let [_, _, out] = o.dims();

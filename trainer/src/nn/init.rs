@@ -45,7 +45,14 @@ impl Init {
     }
 
     /// A bias-free conv (a batch norm follows every conv of the encoder).
-    pub fn conv2d(&mut self, cin: usize, cout: usize, k: usize, stride: usize, groups: usize) -> Conv2d {
+    pub fn conv2d(
+        &mut self,
+        cin: usize,
+        cout: usize,
+        k: usize,
+        stride: usize,
+        groups: usize,
+    ) -> Conv2d {
         let cpg = cin / groups;
         let w = self.uniform(cout * cpg * k * k, cpg * k * k, RELU_GAIN);
         let p = k / 2;

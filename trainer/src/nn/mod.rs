@@ -74,9 +74,14 @@ mod tests {
             randomise_bn(&mut b.project.bn, &mut rng, &dev);
         }
         let net = to_float_net(&arch, &enc, &head);
-        assert!(net.blocks.iter().any(|b| b.residual), "tiny must exercise a residual add");
+        assert!(
+            net.blocks.iter().any(|b| b.residual),
+            "tiny must exercise a residual add"
+        );
 
-        let frames: Vec<Vec<u8>> = (0..4).map(|_| (0..64 * 64 * 3).map(|_| rng.gen()).collect()).collect();
+        let frames: Vec<Vec<u8>> = (0..4)
+            .map(|_| (0..64 * 64 * 3).map(|_| rng.gen()).collect())
+            .collect();
         let refs: Vec<&[u8]> = frames.iter().map(|f| f.as_slice()).collect();
         let z = to_vec(enc.forward(frames_to_tensor(&refs, [64, 64, 3], &dev)));
         let l = arch.latent as usize;
@@ -85,9 +90,15 @@ mod tests {
             let want = net.encode(f);
             let got = &z[i * l..(i + 1) * l];
             for (g, w) in got.iter().zip(&want) {
-                assert!((g - w).abs() <= 1e-4 * (1.0 + w.abs()), "latent {i}: burn {g} vs float {w}");
+                assert!(
+                    (g - w).abs() <= 1e-4 * (1.0 + w.abs()),
+                    "latent {i}: burn {g} vs float {w}"
+                );
             }
-            assert!(want.iter().any(|v| *v > 0.0), "latent {i} is all zero: the test is vacuous");
+            assert!(
+                want.iter().any(|v| *v > 0.0),
+                "latent {i} is all zero: the test is vacuous"
+            );
             latents.push(want);
         }
 
@@ -99,9 +110,15 @@ mod tests {
         let got = to_vec(logits);
         assert_eq!(got.len(), 10);
         for (g, w) in got.iter().zip(&want_logits) {
-            assert!((g - w).abs() <= 1e-4 * (1.0 + w.abs()), "logit: burn {g} vs float {w}");
+            assert!(
+                (g - w).abs() <= 1e-4 * (1.0 + w.abs()),
+                "logit: burn {g} vs float {w}"
+            );
         }
         let v = to_vec(value)[0];
-        assert!((v - want_value).abs() <= 1e-4 * (1.0 + want_value.abs()), "value {v} vs {want_value}");
+        assert!(
+            (v - want_value).abs() <= 1e-4 * (1.0 + want_value.abs()),
+            "value {v} vs {want_value}"
+        );
     }
 }

@@ -32,9 +32,16 @@ pub struct TrainerBench {
 }
 
 /// Measures `preset` with `steps_per_env` rollout steps per environment and two epochs.
-pub fn trainer_bench(preset: &str, factory: &EnvFactory, steps_per_env: usize, threads: usize) -> Result<TrainerBench, TrainError> {
-    let arch = ArchSpec::by_name(preset).ok_or_else(|| TrainError::UnknownConfig(format!("preset {preset}")))?;
-    let real = PpoConfig::by_name(preset).ok_or_else(|| TrainError::UnknownConfig(format!("preset {preset}")))?;
+pub fn trainer_bench(
+    preset: &str,
+    factory: &EnvFactory,
+    steps_per_env: usize,
+    threads: usize,
+) -> Result<TrainerBench, TrainError> {
+    let arch = ArchSpec::by_name(preset)
+        .ok_or_else(|| TrainError::UnknownConfig(format!("preset {preset}")))?;
+    let real = PpoConfig::by_name(preset)
+        .ok_or_else(|| TrainError::UnknownConfig(format!("preset {preset}")))?;
     let mut ppo = real.clone();
     ppo.n_steps = steps_per_env;
     ppo.epochs = 2;

@@ -55,18 +55,27 @@ impl Rollout {
         let (ne, ns) = (self.n_envs, self.n_steps);
         assert_eq!(self.len(), ne * ns, "rollout incomplete");
         self.advantages = vec![0.0; ne * ns];
-        for e in 0..ne {
+        for (e, &last) in last_values.iter().enumerate().take(ne) {
             let mut gae = 0f32;
             for s in (0..ns).rev() {
                 let i = s * ne + e;
-                let next_value = if s + 1 == ns { last_values[e] } else { self.values[i + ne] };
+                let next_value = if s + 1 == ns {
+                    last
+                } else {
+                    self.values[i + ne]
+                };
                 let non_terminal = if self.dones[i] { 0.0 } else { 1.0 };
                 let delta = self.rewards[i] + gamma * next_value * non_terminal - self.values[i];
                 gae = delta + gamma * lambda * non_terminal * gae;
                 self.advantages[i] = gae;
             }
         }
-        self.returns = self.advantages.iter().zip(&self.values).map(|(a, v)| a + v).collect();
+        self.returns = self
+            .advantages
+            .iter()
+            .zip(&self.values)
+            .map(|(a, v)| a + v)
+            .collect();
     }
 
     /// 1 - Var(returns - values) / Var(returns), SB3's explained variance.
@@ -80,7 +89,11 @@ impl Rollout {
         if vy == 0.0 {
             return f32::NAN;
         }
-        let vd = var(&mut self.returns.iter().zip(&self.values).map(|(r, v)| (*r - *v) as f64));
+        let vd = var(&mut self
+            .returns
+            .iter()
+            .zip(&self.values)
+            .map(|(r, v)| (*r - *v) as f64));
         (1.0 - vd / vy) as f32
     }
 }

@@ -39,7 +39,8 @@ pub struct RunSpec {
 
 impl RunSpec {
     pub fn action_config(&self) -> Result<ActionConfig, TrainError> {
-        ActionConfig::from_label(&self.config).ok_or_else(|| TrainError::UnknownConfig(self.config.clone()))
+        ActionConfig::from_label(&self.config)
+            .ok_or_else(|| TrainError::UnknownConfig(self.config.clone()))
     }
 }
 
@@ -50,7 +51,11 @@ pub enum TrainError {
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
     #[error("{path}: cannot load {what}: {detail}")]
-    Record { path: PathBuf, what: String, detail: String },
+    Record {
+        path: PathBuf,
+        what: String,
+        detail: String,
+    },
     #[error("{path}: the saved environments cannot be restored: {detail}")]
     EnvRestore { path: PathBuf, detail: String },
     #[error("{0}")]
@@ -108,13 +113,28 @@ fn optimizer() -> ModuleOptimizer {
 }
 
 impl Trainer {
-    pub fn new(spec: RunSpec, encoder: &Encoder, factory: &EnvFactory) -> Result<Trainer, TrainError> {
+    pub fn new(
+        spec: RunSpec,
+        encoder: &Encoder,
+        factory: &EnvFactory,
+    ) -> Result<Trainer, TrainError> {
         let action = spec.action_config()?;
         let (train_dev, infer_dev) = (train_device(), infer_device());
         let enc = FrameEncoder::new(encoder, &infer_dev);
-        let head = Head::new(&spec.arch, action.action_count(), &mut Init::new(stream(spec.seed, 1).gen(), &train_dev));
+        let head = Head::new(
+            &spec.arch,
+            action.action_count(),
+            &mut Init::new(stream(spec.seed, 1).gen(), &train_dev),
+        );
         let mut rng_episode = stream(spec.seed, 2);
-        let venv = VecEnv::new(factory, spec.ppo.n_envs, action, spec.arch.stack as usize, &mut rng_episode, &enc);
+        let venv = VecEnv::new(
+            factory,
+            spec.ppo.n_envs,
+            action,
+            spec.arch.stack as usize,
+            &mut rng_episode,
+            &enc,
+        );
         Ok(Trainer {
             action,
             enc,
@@ -154,8 +174,14 @@ impl Trainer {
         let forward = |venv: &VecEnv, buf: &mut Rollout| {
             let (mut lat, mut sc, mut masks) = (Vec::new(), Vec::new(), Vec::new());
             venv.observe(&mut lat, &mut sc, &mut masks);
-            let lt = Tensor::<3>::from_data(TensorData::new(lat.clone(), [ne, stack, l]), &self.infer_dev);
-            let st = Tensor::<2>::from_data(TensorData::new(sc.iter().flatten().copied().collect::<Vec<f32>>(), [ne, 5]), &self.infer_dev);
+            let lt = Tensor::<3>::from_data(
+                TensorData::new(lat.clone(), [ne, stack, l]),
+                &self.infer_dev,
+            );
+            let st = Tensor::<2>::from_data(
+                TensorData::new(sc.iter().flatten().copied().collect::<Vec<f32>>(), [ne, 5]),
+                &self.infer_dev,
+            );
             let (logits, values) = head.forward(lt, st);
             let valid: Vec<_> = masks.iter().map(|m| m.valid).collect();
             let logp = to_vec(masked_log_probs(logits, &valid, n_actions));
@@ -169,7 +195,11 @@ impl Trainer {
             let mut actions = Vec::with_capacity(ne);
             for e in 0..ne {
                 let row = &logp[e * n_actions..(e + 1) * n_actions];
-                let a = sample(row, &buf.masks[buf.masks.len() - ne + e][..n_actions], &mut self.rng_action);
+                let a = sample(
+                    row,
+                    &buf.masks[buf.masks.len() - ne + e][..n_actions],
+                    &mut self.rng_action,
+                );
                 actions.push(a);
                 buf.logp.push(row[a]);
                 buf.values.push(values[e]);
@@ -205,7 +235,10 @@ impl Trainer {
         let progress = 1.0 - (self.steps as f64 / self.spec.total_steps as f64);
         let lr = cfg.lr * progress.max(0.0);
         let t1 = Instant::now();
-        let head = std::mem::replace(&mut self.head, Head::new(&self.spec.arch, 1, &mut Init::new(0, &self.infer_dev)));
+        let head = std::mem::replace(
+            &mut self.head,
+            Head::new(&self.spec.arch, 1, &mut Init::new(0, &self.infer_dev)),
+        );
         let (head, stats) = update(
             head,
             &mut self.optim,
@@ -258,7 +291,11 @@ impl Trainer {
         checkpoint::write_atomic(&p, &json).map_err(io_err(&p))?;
         let p = dir.join("encoder.bpk");
         let tmp = dir.join(".encoder.bpk.tmp");
-        self.enc.encoder.clone().save_file(&tmp).map_err(|e| record_err(&tmp, "the encoder", e))?;
+        self.enc
+            .encoder
+            .clone()
+            .save_file(&tmp)
+            .map_err(|e| record_err(&tmp, "the encoder", e))?;
         std::fs::rename(&tmp, &p).map_err(io_err(&p))?;
         Ok(())
     }
@@ -267,9 +304,14 @@ impl Trainer {
     pub fn checkpoint(&self, dir: &Path) -> Result<PathBuf, TrainError> {
         let tmp = checkpoint::begin(dir, self.updates)?;
         let p = tmp.join("head.bpk");
-        self.head.clone().save_file(&p).map_err(|e| record_err(&p, "the policy head", e))?;
+        self.head
+            .clone()
+            .save_file(&p)
+            .map_err(|e| record_err(&p, "the policy head", e))?;
         let p = tmp.join("optim.bpk");
-        self.optim.save(&p).map_err(|e| record_err(&p, "the optimizer state", e))?;
+        self.optim
+            .save(&p)
+            .map_err(|e| record_err(&p, "the optimizer state", e))?;
         let state = TrainState {
             version: STATE_VERSION,
             steps: self.steps,
@@ -283,7 +325,8 @@ impl Trainer {
             rows: self.rows.clone(),
         };
         let p = tmp.join("state.json");
-        std::fs::write(&p, serde_json::to_vec(&state).expect("state serialises")).map_err(io_err(&p))?;
+        std::fs::write(&p, serde_json::to_vec(&state).expect("state serialises"))
+            .map_err(io_err(&p))?;
         let done = checkpoint::commit(dir, &tmp, self.updates)?;
         let csv = dir.join("train.csv");
         write_csv(&csv, &self.rows).map_err(io_err(&csv))?;
@@ -299,11 +342,17 @@ impl Trainer {
         let encoder = load_encoder(&dir.join("encoder.bpk"), &spec.arch, &infer_dev)?;
         let enc = FrameEncoder::new(&encoder, &infer_dev);
         let p = ck.join("head.bpk");
-        let head = Head::new(&spec.arch, action.action_count(), &mut Init::new(0, &train_dev))
-            .try_load_file(&p)
-            .map_err(|e| record_err(&p, "the policy head", e))?;
+        let head = Head::new(
+            &spec.arch,
+            action.action_count(),
+            &mut Init::new(0, &train_dev),
+        )
+        .try_load_file(&p)
+        .map_err(|e| record_err(&p, "the policy head", e))?;
         let p = ck.join("optim.bpk");
-        let optim = optimizer().load(&p).map_err(|e| record_err(&p, "the optimizer state", e))?;
+        let optim = optimizer()
+            .load(&p)
+            .map_err(|e| record_err(&p, "the optimizer state", e))?;
         let p = ck.join("state.json");
         let st: TrainState = read_json(&p, "a training state (state.json)")?;
         if st.version != STATE_VERSION {
@@ -314,8 +363,12 @@ impl Trainer {
             }
             .into());
         }
-        let venv = VecEnv::restore(factory, action, spec.arch.stack as usize, &st.slots)
-            .map_err(|detail| TrainError::EnvRestore { path: p.clone(), detail })?;
+        let venv = VecEnv::restore(factory, action, spec.arch.stack as usize, &st.slots).map_err(
+            |detail| TrainError::EnvRestore {
+                path: p.clone(),
+                detail,
+            },
+        )?;
         Ok(Trainer {
             spec,
             action,
@@ -408,9 +461,16 @@ mod tests {
             for s in 0..buf.n_steps {
                 let i = s * buf.n_envs;
                 assert_eq!(buf.masks[i], cfg.mask(state).valid, "{label} step {s}");
-                assert!(buf.masks[i][buf.actions[i]], "{label} step {s}: masked action taken");
+                assert!(
+                    buf.masks[i][buf.actions[i]],
+                    "{label} step {s}: masked action taken"
+                );
                 restricted += (cfg.mask(state).count() < cfg.action_count()) as usize;
-                state = if buf.dones[i] { cfg.initial_state() } else { cfg.apply(state, buf.actions[i]).1 };
+                state = if buf.dones[i] {
+                    cfg.initial_state()
+                } else {
+                    cfg.apply(state, buf.actions[i]).1
+                };
             }
             assert!(restricted > 0, "{label}: no step had a restricted mask");
         }

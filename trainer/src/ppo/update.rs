@@ -27,15 +27,27 @@ pub struct UpdateStats {
 }
 
 /// Logits with the invalid actions replaced by [`MASKED_LOGIT`], `[B, A]`.
-pub fn masked_logits(logits: Tensor<2>, valid: &[[bool; MAX_ACTIONS]], n_actions: usize) -> Tensor<2> {
+pub fn masked_logits(
+    logits: Tensor<2>,
+    valid: &[[bool; MAX_ACTIONS]],
+    n_actions: usize,
+) -> Tensor<2> {
     let device = logits.device();
-    let invalid: Vec<bool> = valid.iter().flat_map(|m| m[..n_actions].iter().map(|v| !v)).collect();
-    let invalid = Tensor::<2, Bool>::from_data(TensorData::new(invalid, [valid.len(), n_actions]), &device);
+    let invalid: Vec<bool> = valid
+        .iter()
+        .flat_map(|m| m[..n_actions].iter().map(|v| !v))
+        .collect();
+    let invalid =
+        Tensor::<2, Bool>::from_data(TensorData::new(invalid, [valid.len(), n_actions]), &device);
     logits.mask_fill(invalid, MASKED_LOGIT)
 }
 
 /// Masked log-probabilities of every action, `[B, A]`.
-pub fn masked_log_probs(logits: Tensor<2>, valid: &[[bool; MAX_ACTIONS]], n_actions: usize) -> Tensor<2> {
+pub fn masked_log_probs(
+    logits: Tensor<2>,
+    valid: &[[bool; MAX_ACTIONS]],
+    n_actions: usize,
+) -> Tensor<2> {
     log_softmax(masked_logits(logits, valid, n_actions), 1)
 }
 
@@ -49,7 +61,10 @@ impl ModuleVisitor for GradNorm<'_> {
         if let Some(g) = self.grads.get::<D>(param.id) {
             // On the CPU in f64, sequentially: burn's parallel full-tensor sum could reorder
             // additions between runs.
-            self.sumsq += to_vec(g).iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>();
+            self.sumsq += to_vec(g)
+                .iter()
+                .map(|v| (*v as f64) * (*v as f64))
+                .sum::<f64>();
         }
     }
 }
@@ -123,7 +138,8 @@ pub fn update(
                 let m = adv.iter().map(|a| *a as f64).sum::<f64>() / b as f64;
                 let var = adv.iter().map(|a| (*a as f64 - m).powi(2)).sum::<f64>() / (b - 1) as f64;
                 let sd = var.sqrt();
-                adv.iter_mut().for_each(|a| *a = ((*a as f64 - m) / (sd + 1e-8)) as f32);
+                adv.iter_mut()
+                    .for_each(|a| *a = ((*a as f64 - m) / (sd + 1e-8)) as f32);
             }
             let ret = gather(&buf.returns, mb);
 
@@ -154,9 +170,16 @@ pub fn update(
             stats.policy_loss += to_vec(policy_loss.detach())[0] as f64;
             stats.value_loss += to_vec(value_loss.detach())[0] as f64;
             stats.entropy += to_vec(entropy_mean.detach())[0] as f64;
-            let kl: f64 = lr_v.iter().map(|r| ((*r as f64).exp() - 1.0) - *r as f64).sum::<f64>() / b as f64;
+            let kl: f64 = lr_v
+                .iter()
+                .map(|r| ((*r as f64).exp() - 1.0) - *r as f64)
+                .sum::<f64>()
+                / b as f64;
             stats.approx_kl += kl;
-            let clipped = lr_v.iter().filter(|r| ((**r as f64).exp() - 1.0).abs() > cfg.clip as f64).count();
+            let clipped = lr_v
+                .iter()
+                .filter(|r| ((**r as f64).exp() - 1.0).abs() > cfg.clip as f64)
+                .count();
             stats.clip_fraction += clipped as f64 / b as f64;
             count += 1;
 
@@ -182,7 +205,8 @@ mod tests {
     #[test]
     fn masked_actions_get_exactly_zero_probability_and_a_finite_entropy() {
         let dev = infer_device();
-        let logits = Tensor::<2>::from_data(TensorData::new(vec![3.0f32, 1.0, -2.0, 0.5], [1, 4]), &dev);
+        let logits =
+            Tensor::<2>::from_data(TensorData::new(vec![3.0f32, 1.0, -2.0, 0.5], [1, 4]), &dev);
         let mut valid = [false; MAX_ACTIONS];
         valid[1] = true;
         valid[2] = true;
