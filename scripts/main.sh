@@ -7,8 +7,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 STEPS="${STEPS:-300000}"
 OUT=runs/main
-cargo build --release -p trainer --bin reins
-REINS=target/release/reins
+# The dev profile builds dependencies at opt-level 3 (see Cargo.toml): fast enough, and it
+# shares its build with the test command instead of compiling burn a second time.
+cargo build -p trainer --bin reins
+REINS=target/debug/reins
 mkdir -p "$OUT"
 if [ ! -f "$OUT/train/train.done" ]; then
   if [ -f "$OUT/train/run.json" ]; then
