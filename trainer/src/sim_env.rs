@@ -114,9 +114,16 @@ pub fn sim_factory_on(
     let map = Arc::new(m);
     let routes = Arc::new(routes);
     let vehicle = VehicleParams::default();
+    // Training (and the export's calibration rollouts) start each episode slightly off the
+    // lane centre: without it every episode of a route is the same until the policy samples
+    // differently, and the policy never sees how to recover.
+    let cfg = EnvConfig {
+        start_noise: true,
+        ..EnvConfig::default()
+    };
     Ok(Box::new(move |_i| {
         Box::new(SimEnv {
-            env: Env::new(map.clone(), vehicle, EnvConfig::default()),
+            env: Env::new(map.clone(), vehicle, cfg),
             routes: routes.clone(),
             driver: PurePursuit::default(),
         }) as Box<dyn DrivingEnv>

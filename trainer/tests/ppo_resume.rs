@@ -109,6 +109,39 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     );
 }
 
+/// `reins train` checkpoints the untouched start (update 0, empty Adam state), so a run killed
+/// before its first periodic checkpoint resumes; that resume must match too.
+#[test]
+fn resume_from_the_start_checkpoint_is_bit_identical() {
+    trainer::nn::set_threads(2);
+    let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
+    let mut a = Trainer::new(spec("dyn-0.5"), &encoder, &factory).unwrap();
+    while !a.finished() {
+        a.step_update();
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mut b = Trainer::new(spec("dyn-0.5"), &encoder, &factory).unwrap();
+    b.init_dir(dir.path()).unwrap();
+    b.checkpoint(dir.path()).unwrap();
+    b.step_update();
+    drop(b);
+    let mut c = Trainer::resume(dir.path(), &factory).unwrap();
+    assert_eq!(c.updates, 0);
+    while !c.finished() {
+        c.step_update();
+    }
+    assert_eq!(curve(&a), curve(&c), "training curves differ after resume");
+    let (wa, wc) = (weights(&a.head), weights(&c.head));
+    for (i, (x, y)) in wa.iter().zip(&wc).enumerate() {
+        let xb: Vec<u32> = x.iter().map(|v| v.to_bits()).collect();
+        let yb: Vec<u32> = y.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(
+            xb, yb,
+            "parameter tensor {i} differs after resume from update 0"
+        );
+    }
+}
+
 #[test]
 fn resume_names_the_missing_or_corrupt_file() {
     let dir = tempfile::tempdir().unwrap();

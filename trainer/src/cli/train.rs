@@ -38,11 +38,18 @@ pub struct Args {
     /// Environment: sim (the simulator) or toy (a tiny test task).
     #[arg(long, default_value = "sim")]
     pub env: String,
+    /// Multiply rewards by this before GAE [default per preset: paper 1 (the paper's raw
+    /// reward), small 0.001]. Episode rewards in the logs stay raw.
+    #[arg(long)]
+    pub reward_scale: Option<f32>,
+    /// Entropy bonus coefficient [default per preset: 0.01, SPEC §4].
+    #[arg(long)]
+    pub ent_coef: Option<f32>,
     /// Output run folder.
     #[arg(long, required_unless_present = "resume")]
     pub out: Option<PathBuf>,
     /// Continue the run in this folder from its newest checkpoint.
-    #[arg(long, conflicts_with_all = ["config", "out", "encoder"])]
+    #[arg(long, conflicts_with_all = ["config", "out", "encoder", "reward_scale", "ent_coef"])]
     pub resume: Option<PathBuf>,
     /// No progress bar (logs only).
     #[arg(long)]
@@ -80,7 +87,19 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 a.preset
             )
         })?;
-        let ppo = PpoConfig::by_name(&a.preset).expect("every arch preset has a PPO preset");
+        let mut ppo = PpoConfig::by_name(&a.preset).expect("every arch preset has a PPO preset");
+        if let Some(k) = a.reward_scale {
+            if !(k.is_finite() && k > 0.0) {
+                bail!("--reward-scale {k} must be a positive number");
+            }
+            ppo.reward_scale = k;
+        }
+        if let Some(k) = a.ent_coef {
+            if !(k.is_finite() && k >= 0.0) {
+                bail!("--ent-coef {k} must be zero or a positive number");
+            }
+            ppo.ent_coef = k;
+        }
         if runtime::actions::ActionConfig::from_label(&label).is_none() {
             bail!("unknown --config {label:?}; expected one of f-0.5, f-1.0, fix-101, fix-202, fix-21012, dyn-0.5, dyn-1.0, rel-0.5, rel-1.0");
         }
@@ -116,10 +135,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         };
         let tr = Trainer::new(spec, &encoder, &*factory)?;
         tr.init_dir(&out)?;
+        // A checkpoint of the untouched start, so a run killed before its first periodic
+        // checkpoint still resumes (and `reins study` can always resume a started run).
+        tr.checkpoint(&out)?;
         (tr, out)
     };
 
     let label = tr.spec.config.clone();
+    // Without a terminal (a batch job, a redirected log) the bar is invisible: log each
+    // update's row instead, so progress still shows.
+    let log_rows = a.quiet || !std::io::IsTerminal::is_terminal(&std::io::stderr());
     let bar = if a.quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -144,7 +169,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             row.success_rate * 100.0,
             row.mean_len
         ));
-        if a.quiet {
+        if log_rows {
             tracing::info!("{}", row.csv());
         }
         if tr.updates % every == 0 || tr.finished() {

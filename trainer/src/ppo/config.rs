@@ -50,6 +50,9 @@ impl PpoConfig {
         PpoConfig {
             n_envs: 8,
             n_steps: 256,
+            // A step earns about 100 raw reward, so returns reach ~1e4 and the value loss's
+            // gradient swamps the policy's under the global norm clip of 0.5.
+            reward_scale: 0.001,
             ..PpoConfig::paper()
         }
     }
