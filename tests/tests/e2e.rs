@@ -47,6 +47,7 @@ fn train_export_run_replay_every_decision_matches() {
     assert_eq!(tr.updates, 2);
 
     // Calibrate on the trained policy's own rollouts, as `reins export` does.
+    let net = to_float_net(&arch, &encoder, &tr.head);
     let mut env = factory(0);
     let routes = env.train_routes();
     let calib: Vec<_> = (0..4u64)
@@ -57,16 +58,13 @@ fn train_export_run_replay_every_decision_matches() {
                 i as usize % routes,
                 100 + i,
                 40,
-                &encoder,
-                &tr.head,
+                &net,
                 config,
                 stack,
-                &dev,
             );
             ep
         })
         .collect();
-    let net = to_float_net(&arch, &encoder, &tr.head);
     let prov = ProvenanceInfo {
         steps: tr.steps,
         seed: 3,

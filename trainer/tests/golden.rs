@@ -1,30 +1,39 @@
-//! Golden policy file: `fixtures/golden/tiny-rel-0.5.rpol` and its description `.txt`.
+//! Golden policy files in `fixtures/golden/`, each with its description `.txt`:
 //!
-//! The test rebuilds the file from seeded random weights and seeded synthetic calibration
-//! frames (`trainer::golden`) and compares it byte for byte. A failure means the file format,
-//! the quantization arithmetic or the export path changed: if that was intended, bump
+//! - `tiny-rel-0.5`: seeded random weights of the tiny network, calibrated on seeded synthetic
+//!   frames (`trainer::golden`). No training, no simulator: it isolates the export arithmetic.
+//! - `trained-tiny-rel-0.5`: the checkpoint stored in `fixtures/runs/tiny-rel-0.5/` (a short
+//!   `reins train --preset tiny` run), exported through `reins export`'s own path: calibration
+//!   on deterministic simulator rollouts of the float policy, then quantization.
+//!
+//! A failure means the file format, the quantization arithmetic, the calibration rollouts (the
+//! simulator or the float reference) or the export path changed. If that was intended, bump
 //! `model_format::FORMAT_VERSION` when the wire layout changed, then regenerate with
-//! `REINS_REGENERATE=1 cargo test -p trainer --test golden` and commit both files.
-//! Nothing in the build depends on SIMD features or thread count, so it is identical anywhere.
+//! `REINS_REGENERATE=1 cargo test -p trainer --test golden` and commit the files. Nothing in
+//! either export depends on SIMD features or thread count (weights are only loaded through
+//! burn; every computation after that is sequential scalar code), so the files are identical
+//! on any machine.
 
 use std::path::PathBuf;
 
-fn golden_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fixtures/golden")
+use trainer::export::from_run::{export_run, ExportOptions};
+
+fn fixtures() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fixtures")
 }
 
-#[test]
-fn golden_policy_file_is_rebuilt_bit_for_bit() {
-    let bytes = trainer::golden::golden_policy().expect("golden export");
-    let text = trainer::inspect::describe(&bytes).expect("golden describes");
-    let name = trainer::golden::GOLDEN_NAME;
+/// Compares `bytes` (and its description) with `fixtures/golden/{name}.*`, or rewrites them
+/// under `REINS_REGENERATE`.
+fn check_golden(name: &str, bytes: &[u8]) {
+    let dir = fixtures().join("golden");
+    let text = trainer::inspect::describe(bytes).expect("golden describes");
     let (bin, txt) = (
-        golden_dir().join(format!("{name}.rpol")),
-        golden_dir().join(format!("{name}.txt")),
+        dir.join(format!("{name}.rpol")),
+        dir.join(format!("{name}.txt")),
     );
     if std::env::var_os("REINS_REGENERATE").is_some() {
-        std::fs::create_dir_all(golden_dir()).unwrap();
-        std::fs::write(&bin, &bytes).unwrap();
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(&bin, bytes).unwrap();
         std::fs::write(&txt, &text).unwrap();
         eprintln!("regenerated {} and {}", bin.display(), txt.display());
     }
@@ -34,15 +43,50 @@ fn golden_policy_file_is_rebuilt_bit_for_bit() {
             bin.display()
         )
     });
-    assert_eq!(stored.len(), bytes.len(), "golden file size changed");
+    assert_eq!(
+        stored.len(),
+        bytes.len(),
+        "{name}: golden file size changed"
+    );
     assert!(
         stored == bytes,
-        "golden policy file differs (crc {:#010x} stored vs {:#010x} built)",
+        "{name}: golden policy file differs (crc {:#010x} stored vs {:#010x} built)",
         model_format::crc32(&stored),
-        model_format::crc32(&bytes)
+        model_format::crc32(bytes)
     );
     let stored_text = std::fs::read_to_string(&txt).unwrap();
-    assert_eq!(stored_text, text, "golden description differs");
+    assert_eq!(stored_text, text, "{name}: golden description differs");
+}
+
+#[test]
+fn golden_policy_file_is_rebuilt_bit_for_bit() {
+    let bytes = trainer::golden::golden_policy().expect("golden export");
+    check_golden(trainer::golden::GOLDEN_NAME, &bytes);
+}
+
+#[test]
+fn stored_checkpoint_exports_bit_for_bit() {
+    let run = fixtures().join("runs/tiny-rel-0.5");
+    let opts = ExportOptions {
+        calib_steps: 1000,
+        holdout_steps: 300,
+        max_episode_steps: 200,
+        revision: "golden".into(),
+    };
+    let r = export_run(&run, &opts).unwrap_or_else(|e| panic!("{}: {e}", run.display()));
+    assert!(r.calib_observations >= 1000);
+    eprintln!(
+        "trained-tiny-rel-0.5: agreement {:.2}% on {} steps, mean logit error {:.4}",
+        r.agreement * 100.0,
+        r.holdout_observations,
+        r.mean_logit_error
+    );
+    assert!(
+        r.agreement >= 0.99,
+        "float-vs-int8 agreement {:.4} < 0.99",
+        r.agreement
+    );
+    check_golden("trained-tiny-rel-0.5", &r.bytes);
 }
 
 #[test]

@@ -149,7 +149,7 @@ impl Dense {
 }
 
 /// Every intermediate tensor, in graph order, for calibration. Names are stable.
-pub type Probe<'p> = &'p mut dyn FnMut(&str, &[f32]);
+pub type Probe<'p> = &'p mut dyn FnMut(&str, &mut [f32]);
 
 impl FloatNet {
     /// Deterministic random weights (He-uniform from ChaCha8): the golden file and benches.
@@ -278,7 +278,7 @@ impl FloatNet {
             v: frame.iter().map(|b| *b as f32 / 255.0).collect(),
         };
         x = self.stem.forward(&x, Act::Relu);
-        probe("stem", &x.v);
+        probe("stem", &mut x.v);
         for (i, blk) in self.blocks.iter().enumerate() {
             let a = Act::Relu;
             let input = x.clone();
@@ -287,13 +287,13 @@ impl FloatNet {
             let mut conv_act = |conv: &Conv, x: &Map, name: String| {
                 if blk.hswish {
                     let mut y = conv.forward(x, Act::Linear);
-                    probe(&format!("{name}.pre"), &y.v);
+                    probe(&format!("{name}.pre"), &mut y.v);
                     y.v.iter_mut().for_each(|v| *v = act(Act::HSwish, *v));
-                    probe(&name, &y.v);
+                    probe(&name, &mut y.v);
                     y
                 } else {
-                    let y = conv.forward(x, a);
-                    probe(&name, &y.v);
+                    let mut y = conv.forward(x, a);
+                    probe(&name, &mut y.v);
                     y
                 }
             };
@@ -302,16 +302,16 @@ impl FloatNet {
             }
             x = conv_act(&blk.dw, &x, format!("b{i}.dw"));
             x = blk.project.forward(&x, Act::Linear);
-            probe(&format!("b{i}.project"), &x.v);
+            probe(&format!("b{i}.project"), &mut x.v);
             if blk.residual {
                 for (o, v) in x.v.iter_mut().zip(&input.v) {
                     *o += v;
                 }
-                probe(&format!("b{i}.add"), &x.v);
+                probe(&format!("b{i}.add"), &mut x.v);
             }
         }
-        let z = self.latent.forward(&x.v, Act::Relu);
-        probe("latent", &z);
+        let mut z = self.latent.forward(&x.v, Act::Relu);
+        probe("latent", &mut z);
         z
     }
 
@@ -334,7 +334,7 @@ impl FloatNet {
         };
         for (i, conv) in self.temporal.iter().enumerate() {
             x = conv.forward(&x, Act::Relu);
-            probe(&format!("t{i}"), &x.v);
+            probe(&format!("t{i}"), &mut x.v);
         }
         let mut pooled = vec![0f32; x.c];
         for row in x.v.chunks(x.c) {
@@ -343,8 +343,9 @@ impl FloatNet {
             }
         }
         pooled.iter_mut().for_each(|v| *v /= x.h as f32);
-        probe("pool", &pooled);
-        probe("scalars", scalars);
+        probe("pool", &mut pooled);
+        let mut scalars = *scalars;
+        probe("scalars", &mut scalars);
         let mut hidden = Vec::new();
         let mut outs = Vec::new();
         for k in 0..5 {
@@ -352,28 +353,28 @@ impl FloatNet {
             hidden.extend_from_slice(&h);
             outs.extend(self.scalar_out[k].forward(&h, Act::Relu));
         }
-        probe("scalar_hidden", &hidden);
-        probe("scalar_out", &outs);
-        let sf = self.scalar_fusion.forward(&outs, Act::Relu);
-        probe("scalar_fusion", &sf);
-        let cat: Vec<f32> = pooled.iter().chain(&sf).copied().collect();
-        probe("concat", &cat);
-        let feat = self.fusion.forward(&cat, Act::Relu);
-        probe("features", &feat);
+        probe("scalar_hidden", &mut hidden);
+        probe("scalar_out", &mut outs);
+        let mut sf = self.scalar_fusion.forward(&outs, Act::Relu);
+        probe("scalar_fusion", &mut sf);
+        let mut cat: Vec<f32> = pooled.iter().chain(&sf).copied().collect();
+        probe("concat", &mut cat);
+        let mut feat = self.fusion.forward(&cat, Act::Relu);
+        probe("features", &mut feat);
         let mut p = feat.clone();
         for (i, l) in self.pi.iter().enumerate() {
             p = l.forward(&p, Act::Relu);
-            probe(&format!("pi{i}"), &p);
+            probe(&format!("pi{i}"), &mut p);
         }
-        let logits = self.pi_out.forward(&p, Act::Linear);
-        probe("logits", &logits);
+        let mut logits = self.pi_out.forward(&p, Act::Linear);
+        probe("logits", &mut logits);
         let mut v = feat;
         for (i, l) in self.vf.iter().enumerate() {
             v = l.forward(&v, Act::Relu);
-            probe(&format!("vf{i}"), &v);
+            probe(&format!("vf{i}"), &mut v);
         }
-        let value = self.vf_out.forward(&v, Act::Linear)[0];
-        probe("value", &[value]);
+        let mut value = self.vf_out.forward(&v, Act::Linear)[0];
+        probe("value", std::slice::from_mut(&mut value));
         (logits, value)
     }
 

@@ -5,8 +5,10 @@
 //! the file through `model_format::build` (which plans the arena and validates the result).
 
 pub mod float_net;
+pub mod from_run;
 pub mod graph;
 pub mod quant;
+pub mod ranges;
 
 use std::collections::BTreeMap;
 
@@ -15,6 +17,7 @@ use runtime::actions::ActionConfig;
 
 use float_net::FloatNet;
 use graph::{lower, Ranges};
+use ranges::RangeMethod;
 
 /// Bytes of one BEV frame (64 x 64 x 3).
 pub const FRAME_BYTES: usize = 64 * 64 * 3;
@@ -53,8 +56,8 @@ pub enum ExportError {
 pub fn for_each_step(
     net: &FloatNet,
     episodes: &[CalibEpisode],
-    mut f: impl FnMut(&[Vec<f32>], &[f32; 5], &mut dyn FnMut(&str, &[f32])),
-    probe: &mut dyn FnMut(&str, &[f32]),
+    mut f: impl FnMut(&[Vec<f32>], &[f32; 5], &mut dyn FnMut(&str, &mut [f32])),
+    probe: &mut dyn FnMut(&str, &mut [f32]),
 ) {
     let stack = net.arch.stack as usize;
     for ep in episodes {
@@ -75,24 +78,51 @@ pub fn for_each_step(
 /// Min/max of every probed tensor over the calibration episodes.
 pub fn calibrate(net: &FloatNet, episodes: &[CalibEpisode]) -> Ranges {
     let mut ranges: Ranges = BTreeMap::new();
-    let mut probe = |name: &str, v: &[f32]| {
+    let mut probe = |name: &str, v: &mut [f32]| {
         let e = ranges
             .entry(name.to_string())
             .or_insert((f32::INFINITY, f32::NEG_INFINITY));
-        for x in v {
+        for x in v.iter() {
             e.0 = e.0.min(*x);
             e.1 = e.1.max(*x);
         }
     };
+    run_head(net, episodes, &mut probe);
+    ranges
+}
+
+fn run_head(net: &FloatNet, episodes: &[CalibEpisode], probe: &mut dyn FnMut(&str, &mut [f32])) {
     for_each_step(
         net,
         episodes,
         |hist, scalars, probe| {
             net.head_probed(hist, scalars, probe);
         },
-        &mut probe,
+        probe,
     );
-    ranges
+}
+
+/// Activation ranges by `method`: min/max, or (a second pass over the same episodes) the
+/// sub-range of least expected quantization error per tensor.
+pub fn calibrate_with(net: &FloatNet, episodes: &[CalibEpisode], method: RangeMethod) -> Ranges {
+    let minmax = calibrate(net, episodes);
+    if method == RangeMethod::MinMax {
+        return minmax;
+    }
+    let mut hists = ranges::histograms(&minmax);
+    let mut probe = |name: &str, v: &mut [f32]| {
+        if let Some(h) = hists.get_mut(name) {
+            h.add(v);
+        }
+    };
+    run_head(net, episodes, &mut probe);
+    hists
+        .into_iter()
+        .map(|(k, h)| {
+            let r = h.mse_range();
+            (k, r)
+        })
+        .collect()
 }
 
 /// Calibrates, quantizes and writes the policy file for `config`.
@@ -112,7 +142,7 @@ pub fn export_policy(
             found: net.pi_out.out,
         });
     }
-    let ranges = calibrate(net, episodes);
+    let ranges = calibrate_with(net, episodes, RangeMethod::default());
     let (mut g, io) = lower(net, ranges);
     let ops: Vec<_> = g.ops.iter().map(|o| o.as_op()).collect();
     let note = if provenance.note.is_empty() {

@@ -1,0 +1,238 @@
+//! Exporting a trained run: load its newest checkpoint, calibrate on deterministic rollouts
+//! of the float policy on the training routes, quantize, and measure how closely the int8
+//! runtime follows the float network on held-out episodes.
+//!
+//! Everything after loading the weights runs on the plain-Rust float reference and the int8
+//! runtime, both sequential, so the same checkpoint gives the same file on any machine, with
+//! any SIMD support and any thread count (the golden test `trainer/tests/golden.rs` pins it).
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use runtime::actions::ActionConfig;
+
+use super::float_net::FloatNet;
+use super::{export_policy, CalibEpisode, ExportError, ProvenanceInfo};
+use crate::calib::{argmax_valid, push_latent, run_episode};
+use crate::checkpoint::{latest, read_json, CheckpointError};
+use crate::envs::DrivingEnv;
+use crate::nn::init::Init;
+use crate::nn::{infer_device, to_float_net, Head};
+use crate::ppo::{load_encoder, RunSpec, TrainError};
+
+/// The fewest calibration observations an export accepts (issue: at least 1,000).
+pub const MIN_CALIB_STEPS: usize = 1000;
+/// First environment seed of the calibration episodes; held-out episodes start at
+/// [`HOLDOUT_SEED`], so the two sets start from different noise.
+pub const CALIB_SEED: u64 = 10_000;
+pub const HOLDOUT_SEED: u64 = 20_000;
+
+#[derive(Clone, Debug)]
+pub struct ExportOptions {
+    pub calib_steps: usize,
+    pub holdout_steps: usize,
+    pub max_episode_steps: usize,
+    /// Written into the file's provenance.
+    pub revision: String,
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        ExportOptions {
+            calib_steps: 1200,
+            holdout_steps: 600,
+            max_episode_steps: 400,
+            revision: "unknown".into(),
+        }
+    }
+}
+
+/// The file and how well it agrees with the float network.
+#[derive(Clone, Debug)]
+pub struct ExportReport {
+    pub bytes: Vec<u8>,
+    pub calib_observations: usize,
+    pub calib_episodes: usize,
+    /// Share of held-out steps where the int8 and float most probable valid actions match.
+    pub agreement: f64,
+    pub holdout_observations: usize,
+    /// Mean and largest |float logit - dequantized int8 logit| over held-out steps and all
+    /// actions, in logit units (nats).
+    pub mean_logit_error: f64,
+    pub max_logit_error: f64,
+    /// Mean |float logit| over the same entries, to read the error against.
+    pub mean_abs_logit: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExportRunError {
+    #[error(
+        "calibration needs at least 1000 observations, asked for {asked}; raise --calib-steps"
+    )]
+    TooFewCalibration { asked: usize },
+    #[error(transparent)]
+    Train(#[from] TrainError),
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error("{path}: cannot load the policy head: {detail}")]
+    Head { path: PathBuf, detail: String },
+    #[error("{path}: the run's environment cannot be built: {detail}")]
+    Env { path: PathBuf, detail: String },
+    #[error(transparent)]
+    Export(#[from] ExportError),
+    #[error("the runtime refused the exported file: {detail}")]
+    Runtime { detail: String },
+}
+
+/// Loads the float network of the newest checkpoint of `run`, with its run description.
+pub fn load_float_net(run: &Path) -> Result<(RunSpec, FloatNet, u64), ExportRunError> {
+    let spec: RunSpec = read_json(&run.join("run.json"), "a run description (run.json)")?;
+    let config = spec.action_config()?;
+    let ck = latest(run)?;
+    let dev = infer_device();
+    let encoder = load_encoder(&run.join("encoder.bpk"), &spec.arch, &dev)?;
+    let p = ck.join("head.bpk");
+    let head = Head::new(&spec.arch, config.action_count(), &mut Init::new(0, &dev))
+        .try_load_file(&p)
+        .map_err(|e| ExportRunError::Head {
+            path: p.clone(),
+            detail: e.to_string(),
+        })?;
+    let st: serde_json::Value = read_json(&ck.join("state.json"), "a training state (state.json)")?;
+    let steps = st.get("steps").and_then(|s| s.as_u64()).unwrap_or(0);
+    Ok((
+        spec.clone(),
+        to_float_net(&spec.arch, &encoder, &head),
+        steps,
+    ))
+}
+
+/// Deterministic episodes on the training routes until `need` observations are collected.
+pub fn collect(
+    env: &mut dyn DrivingEnv,
+    net: &FloatNet,
+    config: ActionConfig,
+    need: usize,
+    seed0: u64,
+    max_steps: usize,
+) -> Vec<CalibEpisode> {
+    let routes = env.train_routes().max(1);
+    let stack = net.arch.stack as usize;
+    let (mut eps, mut n, mut i) = (Vec::new(), 0, 0u64);
+    while n < need {
+        let (ep, _) = run_episode(
+            env,
+            i as usize % routes,
+            seed0 + i,
+            max_steps,
+            net,
+            config,
+            stack,
+        );
+        n += ep.steps.len();
+        eps.push(ep);
+        i += 1;
+    }
+    eps
+}
+
+/// Exports the newest checkpoint of `run` and checks it against the float network.
+pub fn export_run(run: &Path, o: &ExportOptions) -> Result<ExportReport, ExportRunError> {
+    if o.calib_steps < MIN_CALIB_STEPS {
+        return Err(ExportRunError::TooFewCalibration {
+            asked: o.calib_steps,
+        });
+    }
+    let (spec, net, steps) = load_float_net(run)?;
+    let config = spec.action_config()?;
+    let factory = crate::envs_select::factory(&spec.env, spec.map.as_deref()).map_err(|e| {
+        ExportRunError::Env {
+            path: run.join("run.json"),
+            detail: e.to_string(),
+        }
+    })?;
+    let mut env = factory(0);
+    let calib = collect(
+        &mut *env,
+        &net,
+        config,
+        o.calib_steps,
+        CALIB_SEED,
+        o.max_episode_steps,
+    );
+    let held = collect(
+        &mut *env,
+        &net,
+        config,
+        o.holdout_steps,
+        HOLDOUT_SEED,
+        o.max_episode_steps,
+    );
+    let prov = ProvenanceInfo {
+        steps,
+        seed: spec.seed,
+        source_revision: o.revision.clone(),
+        note: format!("config={} preset={}", spec.config, spec.arch.preset),
+    };
+    let bytes = export_policy(&net, config, &calib, &prov)?;
+    let mut report = agreement(&bytes, &net, config, &held)?;
+    report.calib_observations = calib.iter().map(|e| e.steps.len()).sum();
+    report.calib_episodes = calib.len();
+    Ok(report)
+}
+
+/// Runs the int8 runtime beside the float network on `held`, with the float path's steering
+/// state given to both so they choose under the same mask.
+pub fn agreement(
+    bytes: &[u8],
+    net: &FloatNet,
+    config: ActionConfig,
+    held: &[CalibEpisode],
+) -> Result<ExportReport, ExportRunError> {
+    let rt = |e: runtime::Error| ExportRunError::Runtime {
+        detail: format!("{e:?}"),
+    };
+    let file = model_format::PolicyFile::parse(bytes).map_err(|e| ExportRunError::Runtime {
+        detail: format!("{e:?}"),
+    })?;
+    let lt = file.tensors()[file.header.io.logits as usize];
+    let arena_len = runtime::Policy::arena_bytes(bytes).map_err(rt)?;
+    let mut arena = vec![0u8; arena_len];
+    let mut policy = runtime::Policy::new(bytes, &mut arena).map_err(rt)?;
+    let stack = net.arch.stack as usize;
+    let (mut same, mut total) = (0usize, 0usize);
+    let (mut err_sum, mut err_max, mut abs_sum, mut entries) = (0f64, 0f64, 0f64, 0usize);
+    for ep in held {
+        policy.reset();
+        let mut state = config.initial_state();
+        let mut hist: Vec<Vec<f32>> = Vec::new();
+        for (frame, scalars) in &ep.steps {
+            push_latent(&mut hist, net.encode(&frame[..]), stack);
+            let (logits, _) = net.head(&hist, scalars);
+            let fa = argmax_valid(&logits, config.mask(state).as_slice());
+            policy.set_steer_state(state);
+            let d = policy.step(frame, scalars);
+            for (f, q) in logits.iter().zip(d.logits()) {
+                let deq = lt.scale as f64 * (*q as f64 - lt.zero_point as f64);
+                let e = (*f as f64 - deq).abs();
+                err_sum += e;
+                err_max = err_max.max(e);
+                abs_sum += (*f as f64).abs();
+                entries += 1;
+            }
+            same += (d.action as usize == fa) as usize;
+            total += 1;
+            state = config.apply(state, fa).1;
+        }
+    }
+    Ok(ExportReport {
+        bytes: bytes.to_vec(),
+        calib_observations: 0,
+        calib_episodes: 0,
+        agreement: same as f64 / total.max(1) as f64,
+        holdout_observations: total,
+        mean_logit_error: err_sum / entries.max(1) as f64,
+        max_logit_error: err_max,
+        mean_abs_logit: abs_sum / entries.max(1) as f64,
+    })
+}
