@@ -13,7 +13,7 @@ cargo build -p trainer --bin reins
 REINS=target/debug/reins
 mkdir -p "$OUT"
 if [ ! -f "$OUT/train/train.done" ]; then
-  if [ -f "$OUT/train/run.json" ]; then
+  if [ -f "$OUT/train/ckpt/LATEST" ]; then
     "$REINS" train --resume "$OUT/train"
   else
     "$REINS" train --config rel-0.5 --preset small --steps "$STEPS" --out "$OUT/train"

@@ -43,6 +43,10 @@ pub struct Args {
     /// Only merge what DIR holds into the report; train nothing.
     #[arg(long)]
     pub report: bool,
+    /// A pretrained encoder (`reins pretrain`'s encoder.bpk, same preset and map) for every
+    /// run; without it the study pretrains one into DIR/encoder/ first.
+    #[arg(long)]
+    pub encoder: Option<PathBuf>,
     /// Study folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -86,7 +90,8 @@ fn one_run(a: &Args, c: ActionConfig, seed: u64, encoder: &Path) -> anyhow::Resu
     let dir = run_dir(&a.out, c, seed);
     let done = dir.join("train.done");
     if !done.exists() {
-        let resume = dir.join("run.json").exists();
+        // A folder with run.json but no checkpoint was cut off while starting: start again.
+        let resume = dir.join("ckpt").join("LATEST").exists();
         let args = super::train::Args {
             config: (!resume).then(|| c.label().to_string()),
             preset: a.preset.clone(),
@@ -96,6 +101,8 @@ fn one_run(a: &Args, c: ActionConfig, seed: u64, encoder: &Path) -> anyhow::Resu
             threads: a.threads,
             encoder: (!resume).then(|| encoder.to_path_buf()),
             env: "sim".into(),
+            reward_scale: None,
+            ent_coef: None,
             out: (!resume).then(|| dir.clone()),
             resume: resume.then(|| dir.clone()),
             quiet: false,
@@ -233,7 +240,17 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         // action spaces on the same features. Pretraining is deterministic, so shards that
         // race to write it write the same bytes.
         let enc_dir = a.out.join("encoder");
-        let encoder = enc_dir.join("encoder.bpk");
+        let encoder = a
+            .encoder
+            .clone()
+            .unwrap_or_else(|| enc_dir.join("encoder.bpk"));
+        if a.encoder.is_some() && !encoder.exists() {
+            bail!(
+                "--encoder {}: no such file; pretrain one with `reins pretrain --preset {} --out DIR`",
+                encoder.display(),
+                a.preset
+            );
+        }
         if !encoder.exists() {
             super::pretrain::run(super::pretrain::Args {
                 preset: a.preset.clone(),

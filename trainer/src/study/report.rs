@@ -336,13 +336,14 @@ pub fn draw_curves(
             .map_err(|e| e.to_string())?;
         root.present().map_err(|e| e.to_string())
     }
-    let tmp_png = png.with_extension("png.tmp");
+    // The temporary names keep their real extension: plotters picks the format from it.
+    let tmp_png = png.with_extension("tmp.png");
     draw(
         BitMapBackend::new(&tmp_png, (1000, 600)).into_drawing_area(),
         curves,
     )?;
     std::fs::rename(&tmp_png, png).map_err(|e| e.to_string())?;
-    let tmp_svg = svg.with_extension("svg.tmp");
+    let tmp_svg = svg.with_extension("tmp.svg");
     draw(
         SVGBackend::new(&tmp_svg, (1000, 600)).into_drawing_area(),
         curves,
@@ -388,5 +389,23 @@ mod tests {
         assert_eq!(v.len(), 2);
         assert_eq!((v[0].0, v[0].1), (10, 2.0));
         assert_eq!((v[1].0, v[1].1), (20, 4.0));
+    }
+
+    /// Regression: the temporary files were named `*.png.tmp`, from which plotters could not
+    /// tell the image format, so `reins study` failed at its very last step.
+    #[test]
+    fn curves_are_written_as_png_and_svg() {
+        let mut c = BTreeMap::new();
+        c.insert(
+            "rel-0.5".to_string(),
+            vec![(2048u64, 10.0, 1.0), (4096, 20.0, 2.0)],
+        );
+        let d = tempfile::tempdir().unwrap();
+        let (png, svg) = (d.path().join("curves.png"), d.path().join("curves.svg"));
+        draw_curves(&c, &png, &svg).unwrap();
+        assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+        assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));
+        let left: Vec<_> = std::fs::read_dir(d.path()).unwrap().collect();
+        assert_eq!(left.len(), 2, "no temporary file is left behind");
     }
 }
