@@ -3,25 +3,44 @@
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// serde_json writes NaN (e.g. the mean reward before the first episode ends) as `null`;
+/// read it back as NaN, or a checkpoint taken that early could not be resumed.
+fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct UpdateRow {
     pub update: u64,
     pub steps: u64,
     /// Over the last 100 finished episodes (NaN before the first).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub mean_reward: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub mean_len: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub success_rate: f64,
     pub episodes: u64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub policy_loss: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub value_loss: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub entropy: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub approx_kl: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub clip_fraction: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub explained_variance: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub lr: f64,
     /// Timing: the only columns that differ between two runs of the same seed.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub env_steps_per_s: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub rollout_s: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub update_s: f64,
 }
 
@@ -147,4 +166,38 @@ pub fn plot_reward(path: &Path, label: &str, rows: &[UpdateRow]) -> Result<(), S
         "reward",
         &[(label, s)],
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression: a checkpoint written before any episode had finished held
+    /// `"mean_reward": null` and `reins train --resume` refused it.
+    #[test]
+    fn a_row_with_nan_round_trips_through_json() {
+        let row = UpdateRow {
+            update: 1,
+            steps: 128,
+            mean_reward: f64::NAN,
+            mean_len: f64::NAN,
+            success_rate: f64::NAN,
+            episodes: 0,
+            policy_loss: 0.5,
+            value_loss: 1.0,
+            entropy: 2.0,
+            approx_kl: 0.0,
+            clip_fraction: 0.0,
+            explained_variance: -0.25,
+            lr: 3e-4,
+            env_steps_per_s: 100.0,
+            rollout_s: 1.0,
+            update_s: 0.5,
+        };
+        let json = serde_json::to_string(&row).unwrap();
+        assert!(json.contains("\"mean_reward\":null"), "{json}");
+        let back: UpdateRow = serde_json::from_str(&json).unwrap();
+        assert!(back.mean_reward.is_nan() && back.mean_len.is_nan() && back.success_rate.is_nan());
+        assert_eq!(back.csv(), row.csv());
+    }
 }
