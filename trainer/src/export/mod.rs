@@ -64,12 +64,7 @@ pub fn for_each_step(
         let mut hist: Vec<Vec<f32>> = Vec::with_capacity(stack);
         for (frame, scalars) in &ep.steps {
             let z = net.encode_probed(&frame[..], probe);
-            if hist.is_empty() {
-                hist = vec![z; stack];
-            } else {
-                hist.remove(0);
-                hist.push(z);
-            }
+            crate::calib::push_latent(&mut hist, z, stack);
             f(&hist, scalars, probe);
         }
     }
