@@ -20,7 +20,15 @@ if [ ! -f "$OUT/train/train.done" ]; then
   fi
   touch "$OUT/train/train.done"
 fi
-"$REINS" export "$OUT/train" --out "$OUT/rel-0.5.rpol"
+# Exit 2: the file is written but float-vs-int8 agreement is below 99 % (issue 5's known gap):
+# say so and go on; any other failure stops the job.
+rc=0
+"$REINS" export "$OUT/train" --out "$OUT/rel-0.5.rpol" || rc=$?
+if [ "$rc" = 2 ]; then
+  echo "!! export: agreement below the 99 % target (printed above); continuing with the file"
+elif [ "$rc" != 0 ]; then
+  exit "$rc"
+fi
 "$REINS" inspect "$OUT/rel-0.5.rpol" | head -12
 "$REINS" run "$OUT/rel-0.5.rpol" --route D --episodes 2 --log "$OUT/run.mcap"
 "$REINS" replay "$OUT/run.mcap"

@@ -11,7 +11,8 @@ use trainer::export::from_run::{export_run, ExportOptions};
 /// activation ranges on >= --calib-steps observations from deterministic rollouts on B1..B4,
 /// then runs the int8 runtime beside the float network on held-out episodes and prints how
 /// often the most probable valid action matches (the target is >= 99 %) and the mean logit
-/// error. Exits 1 when agreement is below 99 % (the file is still written).
+/// error. Exits 2 when agreement is below 99 % (the file is still written; 1 means an error
+/// and no file).
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The run folder written by `reins train --out`.
@@ -54,12 +55,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         r.mean_abs_logit,
     );
     if r.agreement < 0.99 {
+        use std::io::Write;
+        std::io::stdout().flush().ok();
         eprintln!(
-            "agreement {:.2}% is below the 99% target: calibrate on more steps (--calib-steps) \
-             or check the run's activation ranges with `reins inspect`",
+            "agreement {:.2}% is below the 99% target (exit code 2; the file is written and \
+             runs). The misses are steps where the float policy's two best actions differ by \
+             less than the int8 logit error; `cargo run --release -p trainer --example \
+             quant_sensitivity -- RUN` shows the margins and which tensors flip them",
             r.agreement * 100.0
         );
-        return Ok(ExitCode::from(1));
+        return Ok(ExitCode::from(2));
     }
     Ok(ExitCode::SUCCESS)
 }
