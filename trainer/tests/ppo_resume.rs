@@ -65,6 +65,22 @@ fn curve(t: &Trainer) -> Vec<String> {
         .collect()
 }
 
+/// The curves and every weight bit of `a` and `c` are the same.
+fn assert_same_run(a: &Trainer, c: &Trainer, when: &str) {
+    assert_eq!(
+        curve(a),
+        curve(c),
+        "training curves differ after resume {when}"
+    );
+    let (wa, wc) = (weights(&a.head), weights(&c.head));
+    assert_eq!(wa.len(), wc.len());
+    for (i, (x, y)) in wa.iter().zip(&wc).enumerate() {
+        let xb: Vec<u32> = x.iter().map(|v| v.to_bits()).collect();
+        let yb: Vec<u32> = y.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(xb, yb, "parameter tensor {i} differs after resume {when}");
+    }
+}
+
 #[test]
 fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     trainer::nn::set_threads(2);
@@ -92,14 +108,8 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     while !c.finished() {
         c.step_update();
     }
-    assert_eq!(curve(&a), curve(&c), "training curves differ after resume");
-    let (wa, wc) = (weights(&a.head), weights(&c.head));
-    assert_eq!(wa.len(), wc.len());
-    for (i, (x, y)) in wa.iter().zip(&wc).enumerate() {
-        let xb: Vec<u32> = x.iter().map(|v| v.to_bits()).collect();
-        let yb: Vec<u32> = y.iter().map(|v| v.to_bits()).collect();
-        assert_eq!(xb, yb, "parameter tensor {i} differs after resume");
-    }
+    assert_same_run(&a, &c, "from update 2");
+    let wa = weights(&a.head);
     // And training did change the weights (the comparison is not of two untouched nets).
     let fresh = Trainer::new(spec("rel-0.5"), &encoder, &factory).unwrap();
     assert_ne!(
@@ -130,16 +140,7 @@ fn resume_from_the_start_checkpoint_is_bit_identical() {
     while !c.finished() {
         c.step_update();
     }
-    assert_eq!(curve(&a), curve(&c), "training curves differ after resume");
-    let (wa, wc) = (weights(&a.head), weights(&c.head));
-    for (i, (x, y)) in wa.iter().zip(&wc).enumerate() {
-        let xb: Vec<u32> = x.iter().map(|v| v.to_bits()).collect();
-        let yb: Vec<u32> = y.iter().map(|v| v.to_bits()).collect();
-        assert_eq!(
-            xb, yb,
-            "parameter tensor {i} differs after resume from update 0"
-        );
-    }
+    assert_same_run(&a, &c, "from update 0");
 }
 
 #[test]
