@@ -43,7 +43,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     println!(
         "{}: {} bytes, calibrated on {} observations ({} episodes)\n\
          float-vs-int8 on {} held-out steps: action agreement {:.2}%, \
-         mean logit error {:.4} (max {:.4}; mean |logit| {:.3})",
+         mean logit error {:.4} (max {:.4}; mean |logit| {:.3})\n\
+         on the {:.1}% of steps with a clear float choice (best leads by >= {} nats): \
+         agreement {:.2}%",
         a.out.display(),
         r.bytes.len(),
         r.calib_observations,
@@ -53,6 +55,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         r.mean_logit_error,
         r.max_logit_error,
         r.mean_abs_logit,
+        r.clear_share * 100.0,
+        trainer::export::from_run::CLEAR_MARGIN,
+        r.agreement_clear * 100.0,
     );
     if r.agreement < 0.99 {
         use std::io::Write;

@@ -26,6 +26,9 @@ pub const MIN_CALIB_STEPS: usize = 1000;
 /// [`HOLDOUT_SEED`], so the two sets start from different noise.
 pub const CALIB_SEED: u64 = 10_000;
 pub const HOLDOUT_SEED: u64 = 20_000;
+/// A float top-2 logit gap (nats) above which a step counts as a clear choice: a few times the
+/// int8 logit error of a typical export, so what int8 changes below it are near-ties.
+pub const CLEAR_MARGIN: f32 = 0.25;
 
 #[derive(Clone, Debug)]
 pub struct ExportOptions {
@@ -55,6 +58,10 @@ pub struct ExportReport {
     pub calib_episodes: usize,
     /// Share of held-out steps where the int8 and float most probable valid actions match.
     pub agreement: f64,
+    /// The same over the steps where the float policy's best valid action leads the second
+    /// by at least [`CLEAR_MARGIN`] (a clear choice; NaN if none was), and their share.
+    pub agreement_clear: f64,
+    pub clear_share: f64,
     pub holdout_observations: usize,
     /// Mean and largest |float logit - dequantized int8 logit| over held-out steps and all
     /// actions, in logit units (nats).
@@ -201,6 +208,7 @@ pub fn agreement(
     let mut policy = runtime::Policy::new(bytes, &mut arena).map_err(rt)?;
     let stack = net.arch.stack as usize;
     let (mut same, mut total) = (0usize, 0usize);
+    let (mut same_clear, mut clear) = (0usize, 0usize);
     let (mut err_sum, mut err_max, mut abs_sum, mut entries) = (0f64, 0f64, 0f64, 0usize);
     for ep in held {
         policy.reset();
@@ -221,6 +229,10 @@ pub fn agreement(
                 entries += 1;
             }
             same += (d.action as usize == fa) as usize;
+            if top2_gap(&logits, config.mask(state).as_slice()) >= CLEAR_MARGIN {
+                clear += 1;
+                same_clear += (d.action as usize == fa) as usize;
+            }
             total += 1;
             state = config.apply(state, fa).1;
         }
@@ -230,9 +242,45 @@ pub fn agreement(
         calib_observations: 0,
         calib_episodes: 0,
         agreement: same as f64 / total.max(1) as f64,
+        // NaN when no step was a clear choice (an untrained network).
+        agreement_clear: if clear == 0 {
+            f64::NAN
+        } else {
+            same_clear as f64 / clear as f64
+        },
+        clear_share: clear as f64 / total.max(1) as f64,
         holdout_observations: total,
         mean_logit_error: err_sum / entries.max(1) as f64,
         max_logit_error: err_max,
         mean_abs_logit: abs_sum / entries.max(1) as f64,
     })
+}
+
+/// Best minus second-best valid logit (infinite with fewer than two valid actions).
+pub fn top2_gap(logits: &[f32], valid: &[bool]) -> f32 {
+    let (mut a, mut b) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
+    for (l, ok) in logits.iter().zip(valid) {
+        if *ok {
+            if *l > a {
+                b = a;
+                a = *l;
+            } else if *l > b {
+                b = *l;
+            }
+        }
+    }
+    a - b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::top2_gap;
+
+    #[test]
+    fn top2_gap_ignores_masked_actions() {
+        let l = [3.0, 1.0, 2.5, 0.0];
+        assert_eq!(top2_gap(&l, &[true, true, true, true]), 0.5);
+        assert_eq!(top2_gap(&l, &[true, true, false, true]), 2.0);
+        assert_eq!(top2_gap(&l, &[false, false, false, true]), f32::INFINITY);
+    }
 }
