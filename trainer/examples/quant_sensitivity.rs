@@ -9,7 +9,7 @@
 //! ```
 use trainer::calib::{argmax_valid, push_latent};
 use trainer::export::calibrate_with;
-use trainer::export::from_run::{collect, load_float_net, CALIB_SEED, HOLDOUT_SEED};
+use trainer::export::from_run::{collect, load_float_net, top2_gap, CALIB_SEED, HOLDOUT_SEED};
 use trainer::export::ranges::RangeMethod;
 
 fn main() {
@@ -77,14 +77,7 @@ fn main() {
             let (lf, _) = net.head(&hf, sc);
             let mask = config.mask(state);
             let fa = argmax_valid(&lf, mask.as_slice());
-            let mut v: Vec<f32> = lf
-                .iter()
-                .zip(mask.as_slice())
-                .filter(|(_, ok)| **ok)
-                .map(|(x, _)| *x)
-                .collect();
-            v.sort_by(|a, b| b.partial_cmp(a).unwrap());
-            margins.push(v[0] - v.get(1).copied().unwrap_or(f32::MAX));
+            margins.push(top2_gap(&lf, mask.as_slice()));
             state = config.apply(state, fa).1;
         }
     }

@@ -77,14 +77,14 @@ fn stored_checkpoint_exports_bit_for_bit() {
     assert!(r.calib_observations >= 1000);
     eprintln!(
         "trained-tiny-rel-0.5: agreement {:.2}% on {} steps, mean logit error {:.4}",
-        r.agreement * 100.0,
-        r.holdout_observations,
-        r.mean_logit_error
+        r.check.agreement * 100.0,
+        r.check.holdout_observations,
+        r.check.mean_logit_error
     );
     assert!(
-        r.agreement >= 0.99,
+        r.check.agreement >= 0.99,
         "float-vs-int8 agreement {:.4} < 0.99",
-        r.agreement
+        r.check.agreement
     );
     check_golden("trained-tiny-rel-0.5", &r.bytes);
 }

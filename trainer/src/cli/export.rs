@@ -50,16 +50,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         r.bytes.len(),
         r.calib_observations,
         r.calib_episodes,
-        r.holdout_observations,
-        r.agreement * 100.0,
-        r.mean_logit_error,
-        r.max_logit_error,
-        r.mean_abs_logit,
-        r.clear_share * 100.0,
+        r.check.holdout_observations,
+        r.check.agreement * 100.0,
+        r.check.mean_logit_error,
+        r.check.max_logit_error,
+        r.check.mean_abs_logit,
+        r.check.clear_share * 100.0,
         trainer::export::from_run::CLEAR_MARGIN,
-        r.agreement_clear * 100.0,
+        r.check.agreement_clear * 100.0,
     );
-    if r.agreement < 0.99 {
+    if r.check.agreement < 0.99 {
         use std::io::Write;
         std::io::stdout().flush().ok();
         eprintln!(
@@ -67,7 +67,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
              runs). The misses are steps where the float policy's two best actions differ by \
              less than the int8 logit error; `cargo run --release -p trainer --example \
              quant_sensitivity -- RUN` shows the margins and which tensors flip them",
-            r.agreement * 100.0
+            r.check.agreement * 100.0
         );
         return Ok(ExitCode::from(2));
     }

@@ -56,6 +56,12 @@ pub struct ExportReport {
     pub bytes: Vec<u8>,
     pub calib_observations: usize,
     pub calib_episodes: usize,
+    pub check: Agreement,
+}
+
+/// How closely the int8 runtime follows the float network on held-out episodes.
+#[derive(Clone, Copy, Debug)]
+pub struct Agreement {
     /// Share of held-out steps where the int8 and float most probable valid actions match.
     pub agreement: f64,
     /// The same over the steps where the float policy's best valid action leads the second
@@ -74,9 +80,9 @@ pub struct ExportReport {
 #[derive(Debug, thiserror::Error)]
 pub enum ExportRunError {
     #[error(
-        "calibration needs at least 1000 observations, asked for {asked}; raise --calib-steps"
+        "calibration needs at least {min} observations, asked for {asked}; raise --calib-steps"
     )]
-    TooFewCalibration { asked: usize },
+    TooFewCalibration { asked: usize, min: usize },
     #[error(transparent)]
     Train(#[from] TrainError),
     #[error(transparent)]
@@ -107,11 +113,8 @@ pub fn load_float_net(run: &Path) -> Result<(RunSpec, FloatNet, u64), ExportRunE
         })?;
     let st: serde_json::Value = read_json(&ck.join("state.json"), "a training state (state.json)")?;
     let steps = st.get("steps").and_then(|s| s.as_u64()).unwrap_or(0);
-    Ok((
-        spec.clone(),
-        to_float_net(&spec.arch, &encoder, &head),
-        steps,
-    ))
+    let net = to_float_net(&spec.arch, &encoder, &head);
+    Ok((spec, net, steps))
 }
 
 /// Deterministic episodes on the training routes until `need` observations are collected.
@@ -148,6 +151,7 @@ pub fn export_run(run: &Path, o: &ExportOptions) -> Result<ExportReport, ExportR
     if o.calib_steps < MIN_CALIB_STEPS {
         return Err(ExportRunError::TooFewCalibration {
             asked: o.calib_steps,
+            min: MIN_CALIB_STEPS,
         });
     }
     let (spec, net, steps) = load_float_net(run)?;
@@ -182,10 +186,13 @@ pub fn export_run(run: &Path, o: &ExportOptions) -> Result<ExportReport, ExportR
         note: format!("config={} preset={}", spec.config, spec.arch.preset),
     };
     let bytes = export_policy(&net, config, &calib, &prov)?;
-    let mut report = agreement(&bytes, &net, config, &held)?;
-    report.calib_observations = calib.iter().map(|e| e.steps.len()).sum();
-    report.calib_episodes = calib.len();
-    Ok(report)
+    let check = agreement(&bytes, &net, config, &held)?;
+    Ok(ExportReport {
+        bytes,
+        calib_observations: calib.iter().map(|e| e.steps.len()).sum(),
+        calib_episodes: calib.len(),
+        check,
+    })
 }
 
 /// Runs the int8 runtime beside the float network on `held`, with the float path's steering
@@ -195,7 +202,7 @@ pub fn agreement(
     net: &FloatNet,
     config: ActionConfig,
     held: &[CalibEpisode],
-) -> Result<ExportReport, ExportRunError> {
+) -> Result<Agreement, ExportRunError> {
     let rt = |e: runtime::Error| ExportRunError::Runtime {
         detail: format!("{e:?}"),
     };
@@ -217,7 +224,8 @@ pub fn agreement(
         for (frame, scalars) in &ep.steps {
             push_latent(&mut hist, net.encode(&frame[..]), stack);
             let (logits, _) = net.head(&hist, scalars);
-            let fa = argmax_valid(&logits, config.mask(state).as_slice());
+            let mask = config.mask(state);
+            let fa = argmax_valid(&logits, mask.as_slice());
             policy.set_steer_state(state);
             let d = policy.step(frame, scalars);
             for (f, q) in logits.iter().zip(d.logits()) {
@@ -229,7 +237,7 @@ pub fn agreement(
                 entries += 1;
             }
             same += (d.action as usize == fa) as usize;
-            if top2_gap(&logits, config.mask(state).as_slice()) >= CLEAR_MARGIN {
+            if top2_gap(&logits, mask.as_slice()) >= CLEAR_MARGIN {
                 clear += 1;
                 same_clear += (d.action as usize == fa) as usize;
             }
@@ -237,10 +245,7 @@ pub fn agreement(
             state = config.apply(state, fa).1;
         }
     }
-    Ok(ExportReport {
-        bytes: bytes.to_vec(),
-        calib_observations: 0,
-        calib_episodes: 0,
+    Ok(Agreement {
         agreement: same as f64 / total.max(1) as f64,
         // NaN when no step was a clear choice (an untrained network).
         agreement_clear: if clear == 0 {

@@ -111,13 +111,7 @@ pub fn calibrate_with(net: &FloatNet, episodes: &[CalibEpisode], method: RangeMe
         }
     };
     run_head(net, episodes, &mut probe);
-    hists
-        .into_iter()
-        .map(|(k, h)| {
-            let r = h.mse_range();
-            (k, r)
-        })
-        .collect()
+    hists.into_iter().map(|(k, h)| (k, h.mse_range())).collect()
 }
 
 /// Calibrates, quantizes and writes the policy file for `config`.
