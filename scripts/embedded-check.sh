@@ -6,11 +6,12 @@
 # example), and fails unless every decision line is identical. Also prints the instructions
 # per step and the firmware's flash and RAM sizes.
 #
-# Policy: fixtures/golden/tiny-rel-0.5.rpol once it exists, else the test-graph policy
-# fixtures/embedded/testgraph-rel-0.5.rpol (REINS_POLICY_FILE overrides both). It then also
-# runs a paper-sized random-weight policy (runtime::testgraph's paper_like, ~3.9 M MACs) to
-# measure the instruction count of the paper architecture; EMBEDDED_PAPER=0 skips that
-# (saves one firmware link, ~30 s).
+# Policy: fixtures/golden/tiny-rel-0.5.rpol (int16 activations) once it exists, else the
+# test-graph policy fixtures/embedded/testgraph-rel-0.5.rpol (REINS_POLICY_FILE overrides
+# both), then the int8-activation golden tiny-rel-0.5-int8.rpol. It then also runs
+# paper-sized random-weight policies (runtime::testgraph's paper_like, ~3.9 M MACs, int8 and
+# int16 activations) to measure the instruction count of the paper architecture;
+# EMBEDDED_PAPER=0 skips those (saves two firmware links, ~30 s each).
 #
 # Where the target or QEMU cannot be installed it says so LOUDLY and exits 0.
 set -euo pipefail
@@ -103,9 +104,15 @@ if [ -z "$POLICY" ]; then
   [ -f "$POLICY" ] || POLICY=$ROOT/fixtures/embedded/testgraph-rel-0.5.rpol
 fi
 check tiny "$POLICY"
+# The int8-activation export of the same network, unless a policy was named.
+if [ -z "${REINS_POLICY_FILE:-}" ] && [ -f "$ROOT/fixtures/golden/tiny-rel-0.5-int8.rpol" ]; then
+  check tiny-int8 "$ROOT/fixtures/golden/tiny-rel-0.5-int8.rpol"
+fi
 
 if [ "${EMBEDDED_PAPER:-1}" = 1 ]; then
   "$WRITE_BIN" paper rel-0.5 "$WORK/paper.rpol" 1
   check paper "$WORK/paper.rpol"
+  "$WRITE_BIN" paper16 rel-0.5 "$WORK/paper16.rpol" 1
+  check paper-int16 "$WORK/paper16.rpol"
 fi
 echo "== embedded check passed"

@@ -86,16 +86,28 @@ impl Ctx<'_> {
                 count: self.tensors.len() as u16,
             })
     }
-    fn i8(&self, id: TensorId) -> Result<&Tensor, FormatError> {
+    /// An activation tensor: int8 or int16.
+    fn act(&self, id: TensorId) -> Result<&Tensor, FormatError> {
         let t = self.t(id)?;
-        if t.dtype != DType::I8 {
+        if !t.dtype.is_activation() {
             return Err(FormatError::WrongDType {
                 op: self.op,
                 tensor: id,
-                expected: "int8",
+                expected: "int8 or int16",
             });
         }
         Ok(t)
+    }
+    /// Tensor `id` has the type of `like` (ops whose inputs and output share one type).
+    fn same(&self, id: TensorId, like: &Tensor) -> Result<(), FormatError> {
+        if self.t(id)?.dtype == like.dtype {
+            return Ok(());
+        }
+        Err(FormatError::WrongDType {
+            op: self.op,
+            tensor: id,
+            expected: like.dtype.name(),
+        })
     }
     fn rank(&self, t: &Tensor, what: &'static str, rank: u8) -> Result<(), FormatError> {
         self.eq(what, rank as u64, t.rank as u64)
@@ -159,8 +171,22 @@ impl Ctx<'_> {
         self.blob("weights", w.weights, len)?;
         self.requant(&w.requant, channels)
     }
-    fn clamp(&self, c: Clamp) -> Result<(), FormatError> {
-        self.param("clamp min <= max", c.max as i64 - c.min as i64, 0, 255)
+    /// The clamp lies within the output type's codes (int32 outputs take none) and
+    /// `min <= max`.
+    fn clamp(&self, c: Clamp, out: &Tensor) -> Result<(), FormatError> {
+        if out.dtype == DType::I32 {
+            if c != Clamp::NONE {
+                return Err(FormatError::BadParam {
+                    op: self.op,
+                    param: "activation on an int32 output",
+                    value: 1,
+                });
+            }
+            return Ok(());
+        }
+        let (lo, hi) = out.dtype.range();
+        self.param("clamp min", c.min as i64, lo, hi)?;
+        self.param("clamp max", c.max as i64, c.min as i64, hi)
     }
     fn window(&self, kernel: u8, stride: u8, pad: u8) -> Result<(), FormatError> {
         self.param("kernel", kernel as i64, 1, 7)?;
@@ -200,9 +226,9 @@ pub fn check_op(index: u16, op: &Op<'_>, tensors: &[Tensor]) -> Result<u64, Form
             act,
             ref params,
         } => {
-            cx.clamp(act)?;
             let depthwise = matches!(op, Op::DepthwiseConv2d { .. });
-            let (i, o) = (cx.i8(input)?, cx.i8(output)?);
+            let (i, o) = (cx.act(input)?, cx.act(output)?);
+            cx.clamp(act, o)?;
             cx.rank(i, "input rank", 3)?;
             cx.rank(o, "output rank", 3)?;
             cx.window(kernel, stride, pad)?;
@@ -234,17 +260,10 @@ pub fn check_op(index: u16, op: &Op<'_>, tensors: &[Tensor]) -> Result<u64, Form
             act,
             ref params,
         } => {
-            cx.clamp(act)?;
-            let i = cx.i8(input)?;
+            let i = cx.act(input)?;
             let o = cx.t(output)?;
+            cx.clamp(act, o)?;
             cx.rank(o, "output rank", 1)?;
-            if o.dtype == DType::I32 && act != Clamp::NONE {
-                return Err(FormatError::BadParam {
-                    op: index,
-                    param: "activation on an int32 output",
-                    value: 1,
-                });
-            }
             let (n, cout) = (i.elements(), o.shape[0] as u64);
             cx.weights(params, cout * n, cout)?;
             Ok(cout * n)
@@ -257,8 +276,8 @@ pub fn check_op(index: u16, op: &Op<'_>, tensors: &[Tensor]) -> Result<u64, Form
             act,
             ref params,
         } => {
-            cx.clamp(act)?;
-            let (i, o) = (cx.i8(input)?, cx.i8(output)?);
+            let (i, o) = (cx.act(input)?, cx.act(output)?);
+            cx.clamp(act, o)?;
             cx.rank(i, "input rank", 2)?;
             cx.rank(o, "output rank", 2)?;
             cx.window(kernel, 1, pad)?;
@@ -286,15 +305,19 @@ pub fn check_op(index: u16, op: &Op<'_>, tensors: &[Tensor]) -> Result<u64, Form
             out_shift,
             act,
         } => {
-            cx.clamp(act)?;
-            let (ta, tb, to) = (cx.i8(a)?, cx.i8(b)?, cx.i8(output)?);
+            let (ta, tb, to) = (cx.act(a)?, cx.act(b)?, cx.act(output)?);
+            cx.same(b, ta)?;
+            cx.same(output, ta)?;
+            cx.clamp(act, to)?;
             for t in [tb, to] {
                 cx.eq("rank", ta.rank as u64, t.rank as u64)?;
                 for d in 0..ta.rank as usize {
                     cx.eq("dimension", ta.shape[d] as u64, t.shape[d] as u64)?;
                 }
             }
-            cx.param("left_shift", left_shift as i64, 0, 20)?;
+            // TFLite's shifts: 20 for int8, 15 for int16 (|q| <= 2^15, so 2^30 at most).
+            let max_shift = if ta.dtype == DType::I16 { 15 } else { 20 };
+            cx.param("left_shift", left_shift as i64, 0, max_shift)?;
             cx.mult(a_multiplier, a_shift)?;
             cx.mult(b_multiplier, b_shift)?;
             cx.mult(out_multiplier, out_shift)?;
@@ -308,10 +331,10 @@ pub fn check_op(index: u16, op: &Op<'_>, tensors: &[Tensor]) -> Result<u64, Form
             shifts,
         } => {
             cx.param("count", count as i64, 1, MAX_CONCAT as i64)?;
-            let o = cx.i8(output)?;
+            let o = cx.act(output)?;
             let mut channels = 0u64;
             for k in 0..count as usize {
-                let t = cx.i8(inputs[k])?;
+                let t = cx.act(inputs[k])?;
                 cx.eq("rank", o.rank as u64, t.rank as u64)?;
                 for d in 0..(o.rank as usize).saturating_sub(1) {
                     cx.eq("leading dimension", o.shape[d] as u64, t.shape[d] as u64)?;
@@ -328,7 +351,7 @@ pub fn check_op(index: u16, op: &Op<'_>, tensors: &[Tensor]) -> Result<u64, Form
             multiplier,
             shift,
         } => {
-            let (i, o) = (cx.i8(input)?, cx.i8(output)?);
+            let (i, o) = (cx.act(input)?, cx.act(output)?);
             if i.rank < 2 {
                 return Err(FormatError::ShapeMismatch {
                     op: index,
@@ -347,9 +370,15 @@ pub fn check_op(index: u16, op: &Op<'_>, tensors: &[Tensor]) -> Result<u64, Form
             output,
             table,
         } => {
-            let (i, o) = (cx.i8(input)?, cx.i8(output)?);
+            let (i, o) = (cx.act(input)?, cx.act(output)?);
+            cx.same(output, i)?;
             cx.eq("elements", i.elements(), o.elements())?;
-            cx.blob("table", table, 256)?;
+            let len = if i.dtype == DType::I16 {
+                crate::LUT16_BYTES as u64
+            } else {
+                256
+            };
+            cx.blob("table", table, len)?;
             Ok(0)
         }
     }

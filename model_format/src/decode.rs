@@ -252,6 +252,13 @@ fn validate_tensor(i: u16, t: &Tensor) -> Result<(), FormatError> {
     if t.dtype == DType::I32 && t.zero_point != 0 {
         return bad("int32 tensors have zero point 0");
     }
+    // Symmetric int16 (as TFLite's 16x8 scheme): `q - zp` then never leaves i16.
+    if t.dtype == DType::I16 && t.zero_point != 0 {
+        return bad("int16 tensors have zero point 0");
+    }
+    if t.dtype == DType::I16 && t.offset % 2 != 0 {
+        return bad("int16 tensors lie at even arena offsets");
+    }
     if t.elements() > 1 << 20 {
         return bad("more than 2^20 elements");
     }
@@ -281,18 +288,18 @@ fn validate_io(h: &Header<'_>, tensors: &[Tensor]) -> Result<(), FormatError> {
     if frame.zero_point != -128 || frame.scale != 1.0 / 255.0 {
         return bad("frame tensor must have scale 1/255 and zero point -128");
     }
-    if latent.rank != 1 || latent.dtype != DType::I8 {
-        return bad("latent must be int8 [D]");
+    if latent.rank != 1 || !latent.dtype.is_activation() {
+        return bad("latent must be int8 or int16 [D]");
     }
     if hist.dims() != [o.stack as u16, latent.shape[0]]
-        || hist.dtype != DType::I8
+        || hist.dtype != latent.dtype
         || hist.scale != latent.scale
         || hist.zero_point != latent.zero_point
     {
-        return bad("history must be int8 [stack, D] with the latent's quantization");
+        return bad("history must be [stack, D] of the latent's type and quantization");
     }
-    if sc.dims() != [o.scalar_count as u16] || sc.dtype != DType::I8 {
-        return bad("scalars tensor must be int8 [5]");
+    if sc.dims() != [o.scalar_count as u16] || !sc.dtype.is_activation() {
+        return bad("scalars tensor must be int8 or int16 [5]");
     }
     if lg.dims() != [h.action_space.actions] || lg.dtype != DType::I32 {
         return bad("logits must be int32 [actions]");

@@ -18,7 +18,9 @@ pub enum FormatError {
     Truncated { needed: u64, available: u64 },
     #[error("not a reins policy file: expected magic {expected:?}, found {found:?}")]
     BadMagic { expected: [u8; 4], found: [u8; 4] },
-    #[error("unsupported format version {found} (this build reads version {supported})")]
+    #[error(
+        "unsupported format version {found} (this build reads version {supported}; re-export the policy with this release's `reins export`)"
+    )]
     UnsupportedVersion { found: u16, supported: u16 },
     #[error(
         "CRC-32 mismatch: stored {stored:#010x}, computed {computed:#010x} (the file is corrupted)"

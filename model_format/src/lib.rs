@@ -30,7 +30,9 @@ pub use types::*;
 /// The first four bytes of every policy file.
 pub const MAGIC: [u8; 4] = *b"RPOL";
 /// The wire format version this build reads and writes. Any change to the layout bumps it.
-pub const FORMAT_VERSION: u16 = 1;
+/// Version 2 added int16 activations (`DType::I16`, 16-bit clamp bounds, the interpolated
+/// int16 lookup table); version 1 files are refused with a message to re-export.
+pub const FORMAT_VERSION: u16 = 2;
 
 const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
@@ -38,6 +40,15 @@ const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 pub fn crc32(bytes: &[u8]) -> u32 {
     CRC.checksum(bytes)
 }
+
+/// Reads little-endian i16 number `i` of a blob validated by [`PolicyFile::parse`].
+#[inline]
+pub fn le_i16(blob: &[u8], i: usize) -> i16 {
+    i16::from_le_bytes([blob[2 * i], blob[2 * i + 1]])
+}
+
+/// Bytes of an int16 lookup table (513 LE samples).
+pub const LUT16_BYTES: usize = 2 * 513;
 
 /// Reads little-endian i32 number `i` of a blob validated by [`PolicyFile::parse`].
 #[inline]

@@ -73,13 +73,36 @@ pub enum DType {
     I8,
     /// Wide outputs (logits, value) kept at a fine scale so argmax needs no tie-breaking by luck.
     I32,
+    /// Symmetric int16 activations (zero point 0) with int8 weights: the "16x8" scheme, for
+    /// policies whose choices int8 activations round away (format version 2).
+    I16,
 }
 
 impl DType {
     pub fn size(self) -> u32 {
         match self {
             DType::I8 => 1,
+            DType::I16 => 2,
             DType::I32 => 4,
+        }
+    }
+    /// The smallest and largest code.
+    pub fn range(self) -> (i64, i64) {
+        match self {
+            DType::I8 => (-128, 127),
+            DType::I16 => (-32768, 32767),
+            DType::I32 => (i32::MIN as i64, i32::MAX as i64),
+        }
+    }
+    /// An activation type (what the window, elementwise and concatenation ops read and write).
+    pub fn is_activation(self) -> bool {
+        matches!(self, DType::I8 | DType::I16)
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            DType::I8 => "int8",
+            DType::I16 => "int16",
+            DType::I32 => "int32",
         }
     }
 }
@@ -116,20 +139,33 @@ impl Tensor {
 }
 
 /// Fused activation as a clamp in the quantized domain (TFLite style): ReLU is
-/// `[max(zero_point, -128), 127]`, ReLU6 also caps at the code of 6.0, none is `[-128, 127]`.
+/// `[max(zero_point, lowest code), highest code]`, ReLU6 also caps at the code of 6.0, none is
+/// the output type's whole range (`[-128, 127]` for int8, `[-32768, 32767]` for int16).
 /// The exporter computes the bounds, so the runtime needs no float math for them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Clamp {
-    pub min: i8,
-    pub max: i8,
+    pub min: i16,
+    pub max: i16,
 }
 
 impl Clamp {
-    /// No activation.
+    /// No activation on an int8 output (also what an int32 output carries).
     pub const NONE: Clamp = Clamp {
         min: -128,
         max: 127,
     };
+    /// No activation on an int16 output.
+    pub const NONE16: Clamp = Clamp {
+        min: i16::MIN,
+        max: i16::MAX,
+    };
+    /// No activation on an output of type `d`.
+    pub fn none(d: DType) -> Clamp {
+        match d {
+            DType::I16 => Clamp::NONE16,
+            _ => Clamp::NONE,
+        }
+    }
 }
 
 /// Per-output-channel requantization: int32 bias, Q31 multiplier and shift.
@@ -229,8 +265,11 @@ pub enum Op<'a> {
         multiplier: i32,
         shift: i8,
     },
-    /// Elementwise lookup table (256 entries, indexed by `q + 128`): hard-swish, or any other
-    /// activation, exactly, in integers.
+    /// Elementwise lookup table: hard-swish, or any other activation, in integers. For int8
+    /// (input and output) 256 bytes indexed by `q + 128`, exact. For int16 513 i16 (LE)
+    /// samples `t[k]` at `q = -32768 + 128 k`, linearly interpolated (TFLite's int16 LUT):
+    /// `u = q + 32768`, `k = u >> 7`, `f = u & 127`,
+    /// `out = t[k] + (((t[k + 1] - t[k]) * f + 64) >> 7)` (arithmetic shift), clamped to int16.
     Lut {
         input: TensorId,
         output: TensorId,
@@ -244,11 +283,12 @@ pub enum Op<'a> {
 pub struct IoSpec {
     /// `[64, 64, 3]` i8: the newest frame, quantized from u8 as `q = u8 - 128`.
     pub frame: TensorId,
-    /// `[512]` i8: the encoder's output for the newest frame.
+    /// `[512]` i8 or i16: the encoder's output for the newest frame.
     pub latent: TensorId,
-    /// `[stack, 512]` i8: the last `stack` latents, oldest first (persistent across steps).
+    /// `[stack, 512]`, the latent's type: the last `stack` latents, oldest first (persistent
+    /// across steps).
     pub history: TensorId,
-    /// `[5]` i8: the quantized scalars.
+    /// `[5]` i8 or i16: the quantized scalars.
     pub scalars: TensorId,
     /// `[actions]` i32: the policy logits.
     pub logits: TensorId,

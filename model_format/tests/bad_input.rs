@@ -212,14 +212,30 @@ fn wrong_magic_is_named() {
 #[test]
 fn future_version_is_refused_before_the_crc() {
     let mut b = GOLDEN.to_vec();
-    b[4..6].copy_from_slice(&2u16.to_le_bytes());
+    b[4..6].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
     assert_eq!(
         PolicyFile::parse(&b).unwrap_err(),
         FormatError::UnsupportedVersion {
-            found: 2,
-            supported: 1
+            found: FORMAT_VERSION + 1,
+            supported: FORMAT_VERSION
         }
     );
+}
+
+/// A version-1 file (before int16 activations) is refused by version, with what to do.
+#[test]
+fn version_1_file_is_refused_with_a_re_export_hint() {
+    let mut b = GOLDEN.to_vec();
+    b[4..6].copy_from_slice(&1u16.to_le_bytes());
+    let e = PolicyFile::parse(&b).unwrap_err();
+    assert_eq!(
+        e,
+        FormatError::UnsupportedVersion {
+            found: 1,
+            supported: FORMAT_VERSION
+        }
+    );
+    assert!(e.to_string().contains("re-export"), "{e}");
 }
 
 #[test]

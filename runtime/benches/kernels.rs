@@ -118,7 +118,7 @@ fn convs(c: &mut Criterion) {
             s.cout,
         );
         let mut out = vec![0i8; s.out_len()];
-        let kernels: [(&str, ConvKernel); 2] = if dw {
+        let kernels: [(&str, ConvKernel<i8, i8>); 2] = if dw {
             [
                 ("reference", reference::depthwise),
                 ("fast", fast::depthwise),
@@ -142,10 +142,10 @@ fn fully_connected(c: &mut Criterion) {
     let d = Data::new(n, n * cout, cout);
     let mut out = vec![0i8; cout];
     g.bench_function("reference", |b| {
-        b.iter(|| reference::fc_i8(n, cout, &d.x, &d.w, &d.q(), &OQ, &mut out))
+        b.iter(|| reference::fc(n, cout, &d.x, &d.w, &d.q(), &OQ, &mut out))
     });
     g.bench_function("fast", |b| {
-        b.iter(|| fast::fc_i8(n, cout, &d.x, &d.w, &d.q(), &OQ, &mut out))
+        b.iter(|| fast::fc(n, cout, &d.x, &d.w, &d.q(), &OQ, &mut out))
     });
     g.finish();
 }

@@ -2,7 +2,8 @@
 //! (`runtime::testgraph::paper_like`): median microseconds per op, then the step's p50, p99
 //! and their ratio over STEPS steps (default 2000).
 //!
-//! `cargo run --release -p runtime --example step_profile [STEPS]` (add
+//! `cargo run --release -p runtime --example step_profile [STEPS] [int8|int16|FILE.rpol]`
+//! (int8 activations by default; `int16` the 16x8 graph; or any policy file) (add
 //! `RUSTFLAGS="-C target-cpu=native"` for the AVX2 build). Other load on the machine shows up
 //! in p99 first: compare numbers taken at quiet moments.
 #[path = "../src/testgraph.rs"]
@@ -19,7 +20,11 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(2000)
         .max(1);
-    let file = testgraph::paper_like(ActionConfig::Rel05, 1);
+    let file = match std::env::args().nth(2).as_deref() {
+        None | Some("int8") => testgraph::paper_like(ActionConfig::Rel05, 1),
+        Some("int16") => testgraph::paper_like_i16(ActionConfig::Rel05, 1),
+        Some(path) => std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}")),
+    };
     let mut arena = vec![0u8; Policy::arena_bytes(&file).expect("test graphs validate")];
     let mut p = Policy::new(&file, &mut arena).expect("test graphs load");
     let frame = [77u8; FRAME_BYTES];

@@ -1,5 +1,6 @@
 //! Writes a random-weight test policy file (see `runtime::testgraph`):
-//! `cargo run -p runtime --example write_testgraph -- tiny|paper CONFIG OUT.rpol [SEED]`.
+//! `cargo run -p runtime --example write_testgraph -- tiny|paper|tiny16|paper16 CONFIG OUT.rpol [SEED]`
+//! (`*16`: int16 activations).
 //! The paper-like file stands in for the exporter's paper-architecture file in timings.
 #[path = "../src/testgraph.rs"]
 #[allow(dead_code, unused_imports)]
@@ -10,7 +11,7 @@ use runtime::actions::ActionConfig;
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if args.len() < 4 {
-        eprintln!("usage: write_testgraph tiny|paper CONFIG OUT.rpol [SEED]");
+        eprintln!("usage: write_testgraph tiny|paper|tiny16|paper16 CONFIG OUT.rpol [SEED]");
         std::process::exit(2);
     }
     let Some(config) = ActionConfig::from_label(&args[2]) else {
@@ -21,8 +22,10 @@ fn main() {
     let bytes = match args[1].as_str() {
         "tiny" => testgraph::tiny(config, seed),
         "paper" => testgraph::paper_like(config, seed),
+        "tiny16" => testgraph::tiny_i16(config, seed),
+        "paper16" => testgraph::paper_like_i16(config, seed),
         other => {
-            eprintln!("unknown graph {other} (tiny or paper)");
+            eprintln!("unknown graph {other} (tiny, paper, tiny16 or paper16)");
             std::process::exit(2);
         }
     };

@@ -41,6 +41,70 @@ pub(crate) fn as_i8_mut(b: &mut [u8]) -> &mut [i8] {
     unsafe { core::slice::from_raw_parts_mut(b.as_mut_ptr() as *mut i8, b.len()) }
 }
 
+/// Reinterprets bytes as native-endian (little-endian: see `lib.rs`) i16, if they are
+/// 2-byte aligned and of even length (int16 tensors lie at even offsets of an arena that
+/// `Policy::new` aligned, so always for a validated file).
+#[inline(always)]
+pub(crate) fn as_i16(b: &[u8]) -> Option<&[i16]> {
+    if (b.as_ptr() as usize) % 2 != 0 || b.len() % 2 != 0 {
+        return None;
+    }
+    // SAFETY: aligned for i16 and a whole number of them (checked above); every bit pattern
+    // is a valid i16; the lifetime carries over.
+    Some(unsafe { core::slice::from_raw_parts(b.as_ptr() as *const i16, b.len() / 2) })
+}
+
+/// [`as_i16`], mutably.
+#[inline(always)]
+pub(crate) fn as_i16_mut(b: &mut [u8]) -> Option<&mut [i16]> {
+    if (b.as_ptr() as usize) % 2 != 0 || b.len() % 2 != 0 {
+        return None;
+    }
+    // SAFETY: as in `as_i16`; the exclusive borrow of `b` is moved into the result.
+    Some(unsafe { core::slice::from_raw_parts_mut(b.as_mut_ptr() as *mut i16, b.len() / 2) })
+}
+
+/// An activation tensor's elements, by type.
+enum In<'s> {
+    I8(&'s [i8]),
+    I16(&'s [i16]),
+}
+
+/// An activation output's elements, by type.
+enum Out<'s> {
+    I8(&'s mut [i8]),
+    I16(&'s mut [i16]),
+}
+
+fn view(b: &[u8], d: DType) -> Option<In<'_>> {
+    match d {
+        DType::I8 => Some(In::I8(as_i8(b))),
+        DType::I16 => as_i16(b).map(In::I16),
+        DType::I32 => None,
+    }
+}
+
+fn view_mut(b: &mut [u8], d: DType) -> Option<Out<'_>> {
+    match d {
+        DType::I8 => Some(Out::I8(as_i8_mut(b))),
+        DType::I16 => as_i16_mut(b).map(Out::I16),
+        DType::I32 => None,
+    }
+}
+
+/// Runs `$body` with `$a` bound to the input's typed slice and `$b` to the output's, for
+/// each of the four type pairs (each arm monomorphises the generic kernels it names).
+macro_rules! each_pair {
+    ($x:expr, $out:expr, |$a:ident, $b:ident| $body:expr) => {
+        match ($x, $out) {
+            (In::I8($a), Out::I8($b)) => $body,
+            (In::I8($a), Out::I16($b)) => $body,
+            (In::I16($a), Out::I8($b)) => $body,
+            (In::I16($a), Out::I16($b)) => $body,
+        }
+    };
+}
+
 /// The arena around one op's output: the bytes before it, the output, the bytes after it.
 struct Split<'s> {
     left: &'s [u8],
@@ -135,10 +199,15 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
         ins[j] = b;
         in_t[j] = *t;
     }
-    let (x, i) = (as_i8(ins[0]), &in_t[0]);
+    let i = &in_t[0];
     let o = out_t;
     let out = sp.out;
     let fast = k == Kernels::Fast;
+    let Some(x) = view(ins[0], i.dtype) else {
+        return false;
+    };
+    // Ops whose output is an activation (all but a fully connected int32 one).
+    let act_out = o.dtype.is_activation();
     match *op {
         Op::Conv2d {
             kernel,
@@ -147,17 +216,8 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
             act,
             ref params,
             ..
-        } => {
-            let s = conv2d_shape(i, o, kernel, stride, pad);
-            let (w, q, oq) = (
-                as_i8(params.weights),
-                channel_quant(params),
-                out_quant(i, o, act),
-            );
-            let f = if fast { fast::conv } else { reference::conv };
-            f(&s, x, w, &q, &oq, as_i8_mut(out));
         }
-        Op::DepthwiseConv2d {
+        | Op::DepthwiseConv2d {
             kernel,
             stride,
             pad,
@@ -171,29 +231,40 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
                 channel_quant(params),
                 out_quant(i, o, act),
             );
-            let f = if fast {
-                fast::depthwise
-            } else {
-                reference::depthwise
+            let Some(y) = view_mut(out, o.dtype) else {
+                return false;
             };
-            f(&s, x, w, &q, &oq, as_i8_mut(out));
+            let dw = matches!(op, Op::DepthwiseConv2d { .. });
+            each_pair!(x, y, |a, b| match (dw, fast) {
+                (false, true) => fast::conv(&s, a, w, &q, &oq, b),
+                (false, false) => reference::conv(&s, a, w, &q, &oq, b),
+                (true, true) => fast::depthwise(&s, a, w, &q, &oq, b),
+                (true, false) => reference::depthwise(&s, a, w, &q, &oq, b),
+            });
         }
         Op::FullyConnected {
             act, ref params, ..
         } => {
             let (n, cout) = (i.elements() as usize, o.shape[0] as usize);
             let (w, q) = (as_i8(params.weights), channel_quant(params));
-            if o.dtype == DType::I32 {
-                let f = if fast {
-                    fast::fc_i32
-                } else {
-                    reference::fc_i32
-                };
-                f(n, cout, x, w, &q, i.zero_point, out);
-            } else {
-                let f = if fast { fast::fc_i8 } else { reference::fc_i8 };
-                f(n, cout, x, w, &q, &out_quant(i, o, act), as_i8_mut(out));
+            if !act_out {
+                match (x, fast) {
+                    (In::I8(a), true) => fast::fc_i32(n, cout, a, w, &q, i.zero_point, out),
+                    (In::I8(a), false) => reference::fc_i32(n, cout, a, w, &q, i.zero_point, out),
+                    (In::I16(a), true) => fast::fc_i32(n, cout, a, w, &q, i.zero_point, out),
+                    (In::I16(a), false) => reference::fc_i32(n, cout, a, w, &q, i.zero_point, out),
+                }
+                return true;
             }
+            let oq = out_quant(i, o, act);
+            let Some(y) = view_mut(out, o.dtype) else {
+                return false;
+            };
+            each_pair!(x, y, |a, b| if fast {
+                fast::fc(n, cout, a, w, &q, &oq, b)
+            } else {
+                reference::fc(n, cout, a, w, &q, &oq, b)
+            });
         }
         Op::Conv1d {
             kernel,
@@ -221,8 +292,14 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
                 channel_quant(params),
                 out_quant(i, o, act),
             );
-            let f = if fast { fast::conv } else { reference::conv };
-            f(&s, x, w, &q, &oq, as_i8_mut(out));
+            let Some(y) = view_mut(out, o.dtype) else {
+                return false;
+            };
+            each_pair!(x, y, |a, b| if fast {
+                fast::conv(&s, a, w, &q, &oq, b)
+            } else {
+                reference::conv(&s, a, w, &q, &oq, b)
+            });
         }
         Op::Add {
             left_shift,
@@ -249,8 +326,14 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
                 min: act.min as i32,
                 max: act.max as i32,
             };
-            let f = if fast { fast::add } else { reference::add };
-            f(&p, x, as_i8(ins[1]), as_i8_mut(out));
+            // Validated: a, b and the output share one type.
+            match (x, view(ins[1], in_t[1].dtype), view_mut(out, o.dtype)) {
+                (In::I8(a), Some(In::I8(b)), Some(Out::I8(y))) if fast => fast::add(&p, a, b, y),
+                (In::I8(a), Some(In::I8(b)), Some(Out::I8(y))) => reference::add(&p, a, b, y),
+                (In::I16(a), Some(In::I16(b)), Some(Out::I16(y))) if fast => fast::add(&p, a, b, y),
+                (In::I16(a), Some(In::I16(b)), Some(Out::I16(y))) => reference::add(&p, a, b, y),
+                _ => return false,
+            }
         }
         Op::Concat {
             multipliers,
@@ -259,7 +342,9 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
         } => {
             let cout = o.channels() as usize;
             let rows = (o.elements() as usize).checked_div(cout).unwrap_or(0);
-            let out = as_i8_mut(out);
+            let Some(mut y) = view_mut(out, o.dtype) else {
+                return false;
+            };
             let mut col = 0;
             for j in 0..io.n_inputs {
                 let cin = in_t[j].channels() as usize;
@@ -269,7 +354,16 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
                     multiplier: multipliers[j],
                     shift: shifts[j] as i32,
                 };
-                reference::concat_part(&r, rows, cin, cout, col, as_i8(ins[j]), out);
+                let Some(xj) = view(ins[j], in_t[j].dtype) else {
+                    return false;
+                };
+                let y = match &mut y {
+                    Out::I8(b) => Out::I8(b),
+                    Out::I16(b) => Out::I16(b),
+                };
+                each_pair!(xj, y, |a, b| reference::concat_part(
+                    &r, rows, cin, cout, col, a, b
+                ));
                 col += cin;
             }
         }
@@ -284,14 +378,26 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
                 multiplier,
                 shift: shift as i32,
             };
-            reference::avg_pool(&r, rows, c, x, as_i8_mut(out));
-        }
-        Op::Lut { table, .. } => {
-            let Ok(table) = <&[u8; 256]>::try_from(table) else {
+            let Some(y) = view_mut(out, o.dtype) else {
                 return false;
             };
-            reference::lut(table, x, as_i8_mut(out));
+            each_pair!(x, y, |a, b| reference::avg_pool(&r, rows, c, a, b));
         }
+        Op::Lut { table, .. } => match (x, view_mut(out, o.dtype)) {
+            (In::I8(a), Some(Out::I8(b))) => {
+                let Ok(table) = <&[u8; 256]>::try_from(table) else {
+                    return false;
+                };
+                reference::lut(table, a, b);
+            }
+            (In::I16(a), Some(Out::I16(b))) => {
+                if table.len() != model_format::LUT16_BYTES {
+                    return false;
+                }
+                reference::lut16(table, a, b);
+            }
+            _ => return false,
+        },
     }
     true
 }

@@ -4,8 +4,8 @@ use crate::actions::{ActionConfig, SteerState, MAX_ACTIONS};
 use crate::decision::Decision;
 use crate::error::Error;
 use crate::exec::{self, range, Kernels};
-use crate::quant::quantize_f32;
-use model_format::{PolicyFile, Tensor, TensorId};
+use crate::quant::quantize_f32_to;
+use model_format::{DType, PolicyFile, Tensor, TensorId};
 
 /// Frame height, width and channels `step` takes (SPEC §2: one 64x64 RGB BEV frame).
 pub const FRAME_SHAPE: [u16; 3] = [64, 64, 3];
@@ -41,7 +41,8 @@ pub struct Policy<'a> {
 impl<'a> Policy<'a> {
     /// Bytes of arena the file needs (validates the file).
     pub fn arena_bytes(file: &[u8]) -> Result<usize, Error> {
-        Ok(PolicyFile::parse(file)?.header.arena_bytes as usize)
+        let pf = PolicyFile::parse(file)?;
+        Ok(pf.header.arena_bytes as usize + align_slack(&pf))
     }
 
     /// Validates `file` and prepares it to run in `arena`. Every check happens here: a file
@@ -73,14 +74,21 @@ impl<'a> Policy<'a> {
                 found,
             });
         }
+        // int16 tensors lie at even offsets; the arena's start is made even by skipping
+        // its first byte where the caller's buffer is odd (the slack `arena_bytes` counts).
+        let skip = if align_slack(&pf) > 0 {
+            arena.as_ptr().align_offset(2).min(1)
+        } else {
+            0
+        };
         let needed = h.arena_bytes;
-        if arena.len() < needed as usize {
+        if arena.len() < needed as usize + skip {
             return Err(Error::ArenaTooSmall {
-                needed,
+                needed: needed.saturating_add(align_slack(&pf) as u32),
                 available: arena.len(),
             });
         }
-        let arena = &mut arena[..needed as usize];
+        let arena = &mut arena[skip..skip + needed as usize];
         let io = h.io;
         let r = |id: TensorId| io_range(pf.tensors(), id, needed);
         let (frame, latent, history) = (r(io.frame)?, r(io.latent)?, r(io.history)?);
@@ -150,7 +158,7 @@ impl<'a> Policy<'a> {
 
     /// One control step: encode `frame`, push its latent into the history, quantize
     /// `scalars` (in `ScalarKind` order: throttle, speed, steer, lane offset, heading; see
-    /// [`quantize_f32`] for NaN and infinities), run the head, and choose the best valid
+    /// [`crate::quant::quantize_f32`] for NaN and infinities), run the head, and choose the best valid
     /// action (ties to the lowest index). Updates the steering state.
     ///
     /// History: rows are oldest first. On the first step after `new` or `reset` every row
@@ -183,10 +191,14 @@ impl<'a> Policy<'a> {
         // (4) The scalars, placed in the file's order.
         let sc = self.tensor(self.file.header.io.scalars);
         let order = self.file.header.observation.scalar_order;
+        // Little-endian codes of the tensor's type (1 or 2 bytes each).
+        let (lo, hi) = sc.dtype.range();
+        let size = sc.dtype.size() as usize;
         if let Some(dst) = self.arena.get_mut(self.scalars.0..self.scalars.1) {
-            for (d, &kind) in dst.iter_mut().zip(order.iter()) {
+            for (d, &kind) in dst.chunks_exact_mut(size).zip(order.iter()) {
                 let x = scalars.get(kind as usize).copied().unwrap_or(f32::NAN);
-                *d = quantize_f32(x, sc.scale, sc.zero_point) as u8;
+                let q = quantize_f32_to(x, sc.scale, sc.zero_point, lo as i32, hi as i32);
+                d.copy_from_slice(&q.to_le_bytes()[..size]);
             }
         }
         // (5) The head.
@@ -273,6 +285,11 @@ impl<'a> Policy<'a> {
             value_scale: self.tensor(self.file.header.io.value).scale,
         }
     }
+}
+
+/// Spare bytes a buffer of any alignment needs: 1 when the file has int16 tensors.
+fn align_slack(pf: &PolicyFile<'_>) -> usize {
+    pf.tensors().iter().any(|t| t.dtype == DType::I16) as usize
 }
 
 const EMPTY: Tensor = Tensor {

@@ -44,13 +44,19 @@ pub fn mbqm(x: i32, multiplier: i32, shift: i32) -> i32 {
     rdbpot(srdhm(x.saturating_mul(1 << left), multiplier), right)
 }
 
-/// Requantizes an accumulator to an int8 output: `clamp(zp + MBQM(acc), min, max)`.
+/// Requantizes an accumulator to an activation code: `clamp(zp + MBQM(acc), min, max)`.
 /// The zero point is added saturating so that a huge `MBQM` result still clamps, not wraps.
 #[inline(always)]
-pub fn requant_i8(acc: i32, multiplier: i32, shift: i32, zp: i32, min: i32, max: i32) -> i8 {
+pub fn requant(acc: i32, multiplier: i32, shift: i32, zp: i32, min: i32, max: i32) -> i32 {
     mbqm(acc, multiplier, shift)
         .saturating_add(zp)
-        .clamp(min, max) as i8
+        .clamp(min, max)
+}
+
+/// [`requant`] to an int8 output (`min`, `max` within int8).
+#[inline(always)]
+pub fn requant_i8(acc: i32, multiplier: i32, shift: i32, zp: i32, min: i32, max: i32) -> i8 {
+    requant(acc, multiplier, shift, zp, min, max) as i8
 }
 
 /// Quantizes one float input to int8 with `scale` and `zero_point`, saturating.
@@ -62,16 +68,22 @@ pub fn requant_i8(acc: i32, multiplier: i32, shift: i32, zp: i32, min: i32, max:
 /// clamped to `[-128, 127]`. So +inf and 1e30 give 127, -inf gives -128.
 #[inline]
 pub fn quantize_f32(x: f32, scale: f32, zero_point: i32) -> i8 {
+    quantize_f32_to(x, scale, zero_point, -128, 127) as i8
+}
+
+/// [`quantize_f32`] into the codes `[min, max]` (int16 inputs: `[-32768, 32767]`).
+#[inline]
+pub fn quantize_f32_to(x: f32, scale: f32, zero_point: i32, min: i32, max: i32) -> i32 {
     let y = x / scale;
     if y.is_nan() {
-        return zero_point.clamp(-128, 127) as i8;
+        return zero_point.clamp(min, max);
     }
     let r = if y >= 0.0 {
         (y + 0.5) as i32
     } else {
         (y - 0.5) as i32
     };
-    r.saturating_add(zero_point).clamp(-128, 127) as i8
+    r.saturating_add(zero_point).clamp(min, max)
 }
 
 /// Splits a real multiplier in `(0, 2^31)` into a Q31 multiplier and shift (TFLite's

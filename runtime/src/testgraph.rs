@@ -18,7 +18,7 @@ use runtime::actions::{ActionConfig, THROTTLE_MILLI};
 // file by path.
 #[path = "testgraph_builder.rs"]
 mod builder;
-pub use builder::{relu, Graph, Rng};
+pub use builder::{relu, relu_of, Graph, Rng};
 
 /// The io tensors every graph starts with: frame, history, scalars, latent, logits, value.
 struct Io {
@@ -33,11 +33,21 @@ struct Io {
 fn io(g: &mut Graph, actions: u16, latent: u16) -> Io {
     let frame = g.tensor(&[64, 64, 3], DType::I8, 1.0 / 255.0, -128);
     let lz = g.rng.range(-10, 10) as i32;
-    let latent_t = g.tensor(&[latent], DType::I8, 0.05, lz);
-    let history = g.tensor(&[4, latent], DType::I8, 0.05, lz);
-    // Scalars in [-1, 1] map to ±100 codes around zero point 3 (a non-zero zero point, so
-    // a test catches a runtime that forgets it).
-    let scalars = g.tensor(&[5], DType::I8, 0.01, 3);
+    // int16 graphs: symmetric int16 latent, history and scalars, 256 times finer.
+    let (d, w) = (
+        g.act_dtype,
+        if g.act_dtype == DType::I16 {
+            256.0
+        } else {
+            1.0
+        },
+    );
+    let (lz, sz) = if d == DType::I16 { (0, 0) } else { (lz, 3) };
+    let latent_t = g.tensor(&[latent], d, 0.05 / w, lz);
+    let history = g.tensor(&[4, latent], d, 0.05 / w, lz);
+    // Scalars in [-1, 1] map to ±100 codes (int8) around zero point 3 (a non-zero zero
+    // point, so a test catches a runtime that forgets it).
+    let scalars = g.tensor(&[5], d, 0.01 / w, sz);
     let logits = g.tensor(&[actions], DType::I32, 1.0 / 4096.0, 0);
     let value = g.tensor(&[1], DType::I32, 1.0 / 4096.0, 0);
     Io {
@@ -106,7 +116,16 @@ pub fn tiny(config: ActionConfig, seed: u64) -> Vec<u8> {
 
 /// [`tiny`] with any action-space id and steering count (for the runtime's refusals).
 pub fn tiny_custom(config_id: u8, steer_count: u8, seed: u64) -> Vec<u8> {
-    let mut g = Graph::new(seed);
+    tiny_with(config_id, steer_count, seed, DType::I8)
+}
+
+/// [`tiny`] with int16 activations (int8 weights: the 16x8 scheme).
+pub fn tiny_i16(config: ActionConfig, seed: u64) -> Vec<u8> {
+    tiny_with(config.id(), config.steer_count() as u8, seed, DType::I16)
+}
+
+fn tiny_with(config_id: u8, steer_count: u8, seed: u64, act: DType) -> Vec<u8> {
+    let mut g = Graph::with_activations(seed, act);
     let io = io(&mut g, steer_count as u16 * 2, 16);
     let t1 = g.conv(io.frame, 8, 3, 2, false, true); // 32x32x8
     let t2 = g.conv(t1, 8, 3, 2, true, true); // 16x16x8 depthwise
@@ -128,7 +147,16 @@ pub fn tiny_custom(config_id: u8, steer_count: u8, seed: u64) -> Vec<u8> {
 
 /// A stand-in with the paper network's shape and cost (see the module docs).
 pub fn paper_like(config: ActionConfig, seed: u64) -> Vec<u8> {
-    let mut g = Graph::new(seed);
+    paper_like_with(config, seed, DType::I8)
+}
+
+/// [`paper_like`] with int16 activations.
+pub fn paper_like_i16(config: ActionConfig, seed: u64) -> Vec<u8> {
+    paper_like_with(config, seed, DType::I16)
+}
+
+fn paper_like_with(config: ActionConfig, seed: u64, act: DType) -> Vec<u8> {
+    let mut g = Graph::with_activations(seed, act);
     let io = io(&mut g, config.action_count() as u16, 512);
     let stem = g.conv(io.frame, 16, 3, 2, false, true); // 32x32x16
                                                         // Block 1: depthwise s2 + project (MobileNetV3's first block has no expansion).

@@ -166,22 +166,59 @@ pub struct Graph {
     pub rng: Rng,
     tensors: Vec<Tensor>,
     specs: Vec<Spec>,
+    /// The type of the activations [`Graph::act`] makes (int8, or int16 for 16x8 graphs).
+    pub act_dtype: DType,
 }
 
-/// The clamp of a fused ReLU for an output zero point.
+/// The clamp of a fused ReLU for an int8 output's zero point.
 pub fn relu(zp: i32) -> Clamp {
+    relu_of(DType::I8, zp)
+}
+
+/// The clamp of a fused ReLU for an output of type `d` and zero point `zp`.
+pub fn relu_of(d: DType, zp: i32) -> Clamp {
+    let (lo, hi) = d.range();
     Clamp {
-        min: zp.clamp(-128, 127) as i8,
-        max: 127,
+        min: (zp as i64).clamp(lo, hi) as i16,
+        max: hi as i16,
+    }
+}
+
+/// Codes per int8 code: int16 activations spread 256 times wider.
+fn widening(d: DType) -> f64 {
+    if d == DType::I16 {
+        256.0
+    } else {
+        1.0
     }
 }
 
 impl Graph {
     pub fn new(seed: u64) -> Graph {
+        Graph::with_activations(seed, DType::I8)
+    }
+
+    /// A builder whose activations are of type `act_dtype` (int8 or int16).
+    pub fn with_activations(seed: u64, act_dtype: DType) -> Graph {
         Graph {
             rng: Rng(seed),
             tensors: Vec::new(),
             specs: Vec::new(),
+            act_dtype,
+        }
+    }
+
+    fn dtype(&self, t: u16) -> DType {
+        self.tensors[t as usize].dtype
+    }
+
+    /// The clamp of a fused ReLU (or none) on tensor `t`.
+    fn clamp_for(&self, t: u16, relu_act: bool) -> Clamp {
+        let t = self.tensors[t as usize];
+        match (relu_act, t.dtype) {
+            (_, DType::I32) => Clamp::NONE,
+            (true, d) => relu_of(d, t.zero_point),
+            (false, d) => Clamp::none(d),
         }
     }
 
@@ -200,9 +237,13 @@ impl Graph {
         (self.tensors.len() - 1) as u16
     }
 
-    /// An int8 activation with a random small zero point.
+    /// An activation of the builder's type: int8 with a random small zero point, or
+    /// symmetric int16.
     pub fn act(&mut self, dims: &[u16]) -> u16 {
         let zp = self.rng.range(-20, 20) as i32;
+        if self.act_dtype == DType::I16 {
+            return self.tensor(dims, DType::I16, 0.05 / 256.0, 0);
+        }
         self.tensor(dims, DType::I8, 0.05, zp)
     }
 
@@ -211,16 +252,25 @@ impl Graph {
     }
 
     /// Random weights `[-127, 127]`, biases, and per-channel multipliers that map an
-    /// accumulator over `fan_in` terms to about ±40 output codes.
-    fn blobs(&mut self, n_weights: usize, channels: usize, fan_in: usize) -> Blobs {
+    /// accumulator over `fan_in` terms of `input` to about ±40 int8 output codes (±40 x 256
+    /// int16 ones).
+    fn blobs(
+        &mut self,
+        n_weights: usize,
+        channels: usize,
+        fan_in: usize,
+        input: u16,
+        output: u16,
+    ) -> Blobs {
         let weights = (0..n_weights)
             .map(|_| self.rng.range(-127, 127) as i8 as u8)
             .collect();
-        let spread = (fan_in as f64).sqrt() * 73.0 * 30.0;
+        let spread = (fan_in as f64).sqrt() * 73.0 * 30.0 * widening(self.dtype(input));
+        let target = 40.0 * widening(self.dtype(output));
         let (mut bias, mut multiplier, mut shift) = (Vec::new(), Vec::new(), Vec::new());
         for _ in 0..channels {
             let b = self.rng.range(-(spread as i64) / 4, spread as i64 / 4) as i32;
-            let (m, s) = quantize_multiplier(40.0 / spread * (0.5 + 1.5 * self.rng.unit()));
+            let (m, s) = quantize_multiplier(target / spread * (0.5 + 1.5 * self.rng.unit()));
             bias.extend_from_slice(&b.to_le_bytes());
             multiplier.extend_from_slice(&m.to_le_bytes());
             shift.push(s as u8);
@@ -254,12 +304,8 @@ impl Graph {
         } else {
             (k2 * cin as usize * cout as usize, k2 * cin as usize)
         };
-        let b = self.blobs(nw, cout as usize, fan);
-        let act = if relu_act {
-            relu(self.tensors[out as usize].zero_point)
-        } else {
-            Clamp::NONE
-        };
+        let b = self.blobs(nw, cout as usize, fan, input, out);
+        let act = self.clamp_for(out, relu_act);
         self.specs.push(Spec::Conv {
             input,
             output: out,
@@ -284,13 +330,8 @@ impl Graph {
     pub fn fc_into(&mut self, input: u16, out: u16, relu_act: bool) {
         let n: u64 = self.tensors[input as usize].elements();
         let cout = self.tensors[out as usize].shape[0] as usize;
-        let b = self.blobs(n as usize * cout, cout, n as usize);
-        let t = self.tensors[out as usize];
-        let act = if relu_act && t.dtype == DType::I8 {
-            relu(t.zero_point)
-        } else {
-            Clamp::NONE
-        };
+        let b = self.blobs(n as usize * cout, cout, n as usize, input, out);
+        let act = self.clamp_for(out, relu_act);
         self.specs.push(Spec::Fc {
             input,
             output: out,
@@ -306,8 +347,10 @@ impl Graph {
             cout as usize * k as usize * cin as usize,
             cout as usize,
             k as usize * cin as usize,
+            input,
+            out,
         );
-        let act = relu(self.tensors[out as usize].zero_point);
+        let act = self.clamp_for(out, true);
         self.specs.push(Spec::Conv1d {
             input,
             output: out,
@@ -324,24 +367,21 @@ impl Graph {
         quantize_multiplier(real * (0.8 + 0.4 * self.rng.unit()))
     }
 
-    /// Residual add with TFLite-style parameters (left shift 20).
+    /// Residual add with TFLite-style parameters (left shift 20 for int8, 15 for int16).
     pub fn add(&mut self, a: u16, b: u16, relu_act: bool) -> u16 {
         let dims = self.dims(a);
         let rank = self.tensors[a as usize].rank as usize;
         let out = self.act(&dims[..rank]);
-        let (am, ash) = self.mult(0.5 / (1 << 20) as f64 * 2.0f64.powi(20));
+        let left_shift = if self.dtype(a) == DType::I16 { 15 } else { 20 };
+        let (am, ash) = self.mult(0.5);
         let (bm, bsh) = self.mult(0.5);
-        let (om, osh) = self.mult(1.0 / (1 << 20) as f64 * 2.0);
-        let act = if relu_act {
-            relu(self.tensors[out as usize].zero_point)
-        } else {
-            Clamp::NONE
-        };
+        let (om, osh) = self.mult(2.0 / (1u32 << left_shift) as f64);
+        let act = self.clamp_for(out, relu_act);
         self.specs.push(Spec::Plain(Op::Add {
             a,
             b,
             output: out,
-            left_shift: 20,
+            left_shift,
             a_multiplier: am,
             a_shift: ash,
             b_multiplier: bm,
@@ -353,18 +393,29 @@ impl Graph {
         out
     }
 
-    /// A hard-swish-like table (any 256 bytes would do; this one is smooth).
+    /// A hard-swish-like table (any table would do; this one is smooth): 256 bytes for
+    /// int8, 513 interpolated samples for int16.
     pub fn lut(&mut self, input: u16) -> u16 {
         let dims = self.dims(input);
         let rank = self.tensors[input as usize].rank as usize;
         let out = self.act(&dims[..rank]);
-        let table = (0..256)
-            .map(|i| {
-                let x = (i as f64 - 128.0) / 32.0;
-                let hs = x * (x + 3.0).clamp(0.0, 6.0) / 6.0;
-                (hs * 32.0).round().clamp(-128.0, 127.0) as i8 as u8
-            })
-            .collect();
+        let hs = |x: f64| x * (x + 3.0).clamp(0.0, 6.0) / 6.0;
+        let table = if self.dtype(input) == DType::I16 {
+            (0..513)
+                .flat_map(|k| {
+                    let x = (k as f64 * 128.0 - 32768.0) / (32.0 * 256.0);
+                    let y = (hs(x) * 32.0 * 256.0).round().clamp(-32768.0, 32767.0);
+                    (y as i16).to_le_bytes()
+                })
+                .collect()
+        } else {
+            (0..256)
+                .map(|i| {
+                    let x = (i as f64 - 128.0) / 32.0;
+                    (hs(x) * 32.0).round().clamp(-128.0, 127.0) as i8 as u8
+                })
+                .collect()
+        };
         self.specs.push(Spec::Lut {
             input,
             output: out,

@@ -1,11 +1,12 @@
 //! The optimised kernels give the reference kernels' bits, always: one property-test macro
 //! over random shapes, values and quantization parameters (rounding edges included: extreme
-//! multipliers and shifts, biases near i32::MIN/MAX so sums wrap, every clamp).
+//! multipliers and shifts, biases near i32::MIN/MAX so sums wrap, every clamp), for int8 and
+//! int16 activations (every input/output type pair the weighted kernels take).
 mod support;
 
 use proptest::prelude::*;
 use runtime::kernels::{
-    fast, reference, AddParams, ChannelQuant, ConvKernel, ConvShape, FcI32Kernel, FcI8Kernel,
+    fast, reference, Act, AddParams, ChannelQuant, ConvKernel, ConvShape, FcI32Kernel, FcKernel,
     OutQuant,
 };
 use support::testgraph::Rng;
@@ -21,12 +22,13 @@ impl Quant {
     /// Realistic parameters map an accumulator over `fan_in` terms onto about ±60 codes, so
     /// an off-by-one in any sum shows in the output; one channel in eight gets an extreme
     /// bias (sums wrap), multiplier or shift instead.
-    fn new(rng: &mut Rng, c: usize, fan_in: usize) -> Quant {
+    fn new<A: Act, B: Act>(rng: &mut Rng, c: usize, fan_in: usize) -> Quant {
         let (mut bias, mut mult, mut shift) = (vec![], vec![], vec![]);
-        let spread = (fan_in as f64).sqrt() * 75.0 * 75.0;
+        let spread = (fan_in as f64).sqrt() * 75.0 * 75.0 * widening::<A>();
+        let target = 60.0 * widening::<B>();
         for _ in 0..c {
             let (mut m, mut s) =
-                runtime::quant::quantize_multiplier(60.0 / spread * (0.25 + rng.unit()));
+                runtime::quant::quantize_multiplier(target / spread * (0.25 + rng.unit()));
             let mut b = rng.range(-(spread as i64), spread as i64) as i32;
             match rng.range(0, 15) {
                 0 => b = i32::MAX - rng.range(0, 1000) as i32,
@@ -54,20 +56,45 @@ impl Quant {
     }
 }
 
-fn bytes(rng: &mut Rng, n: usize) -> Vec<i8> {
-    (0..n).map(|_| rng.range(-128, 127) as i8).collect()
+/// Codes per int8 code: 1 for int8, 256 for int16.
+fn widening<A: Act>() -> f64 {
+    (A::MAX as f64 + 1.0) / 128.0
 }
 
-fn out_quant(rng: &mut Rng) -> OutQuant {
-    let (a, b) = (rng.range(-128, 127) as i32, rng.range(-128, 127) as i32);
+fn bytes(rng: &mut Rng, n: usize) -> Vec<i8> {
+    acts(rng, n)
+}
+
+/// Uniform codes over the type's whole range.
+fn acts<A: Act>(rng: &mut Rng, n: usize) -> Vec<A> {
+    (0..n)
+        .map(|_| A::put(rng.range(A::MIN as i64, A::MAX as i64) as i32))
+        .collect()
+}
+
+/// A zero point of type `A`: any int8 one; int16 tensors are symmetric (0), as validated.
+fn zp<A: Act>(rng: &mut Rng) -> i32 {
+    let z = rng.range(-128, 127) as i32;
+    if A::MAX > 127 {
+        0
+    } else {
+        z
+    }
+}
+
+/// Zero points and a clamp for an `A` -> `B` op (input zero point of `A`, clamp within `B`).
+fn out_quant_of<A: Act, B: Act>(rng: &mut Rng) -> OutQuant {
+    let (lo, hi) = (B::MIN as i64, B::MAX as i64);
+    let (a, b) = (rng.range(lo, hi) as i32, rng.range(lo, hi) as i32);
+    let out_zp = zp::<B>(rng);
     let (min, max) = match rng.range(0, 3) {
         0 => (a.min(b), a.max(b)),
-        1 => (b.clamp(-128, 127), 127), // ReLU at the zero point
-        _ => (-128, 127),
+        1 => (out_zp, B::MAX), // ReLU at the zero point
+        _ => (B::MIN, B::MAX),
     };
     OutQuant {
-        in_zp: rng.range(-128, 127) as i32,
-        out_zp: rng.range(-128, 127) as i32,
+        in_zp: zp::<A>(rng),
+        out_zp,
         min,
         max,
     }
@@ -125,10 +152,10 @@ fn conv_case(depthwise: bool, one_d: bool) -> impl Strategy<Value = Conv> {
 }
 
 /// Runs `kernel` on a case's data and returns the output.
-fn run_conv(c: &Conv, depthwise: bool, kernel: ConvKernel) -> Vec<i8> {
+fn run_conv<A: Act, B: Act>(c: &Conv, depthwise: bool, kernel: ConvKernel<A, B>) -> Vec<B> {
     let mut rng = Rng(c.seed);
     let s = &c.s;
-    let x = bytes(&mut rng, s.in_len());
+    let x = acts::<A>(&mut rng, s.in_len());
     let w = bytes(
         &mut rng,
         if depthwise {
@@ -142,9 +169,9 @@ fn run_conv(c: &Conv, depthwise: bool, kernel: ConvKernel) -> Vec<i8> {
     } else {
         s.kh * s.kw * s.cin
     };
-    let q = Quant::new(&mut rng, s.cout, fan);
-    let oq = out_quant(&mut rng);
-    let mut out = vec![0i8; s.out_len()];
+    let q = Quant::new::<A, B>(&mut rng, s.cout, fan);
+    let oq = out_quant_of::<A, B>(&mut rng);
+    let mut out = vec![B::default(); s.out_len()];
     kernel(s, &x, &w, &q.q(), &oq, &mut out);
     out
 }
@@ -166,23 +193,23 @@ fn fc_case() -> impl Strategy<Value = Fc> {
         .prop_map(|(n, cout, seed)| Fc { n, cout, seed })
 }
 
-fn fc_data(c: &Fc) -> (Vec<i8>, Vec<i8>, Quant, OutQuant) {
+fn fc_data<A: Act, B: Act>(c: &Fc) -> (Vec<A>, Vec<i8>, Quant, OutQuant) {
     let mut rng = Rng(c.seed);
-    let x = bytes(&mut rng, c.n);
+    let x = acts::<A>(&mut rng, c.n);
     let w = bytes(&mut rng, c.n * c.cout);
-    let q = Quant::new(&mut rng, c.cout, c.n);
-    (x, w, q, out_quant(&mut rng))
+    let q = Quant::new::<A, B>(&mut rng, c.cout, c.n);
+    (x, w, q, out_quant_of::<A, B>(&mut rng))
 }
 
-fn run_fc_i8(c: &Fc, k: FcI8Kernel) -> Vec<i8> {
-    let (x, w, q, oq) = fc_data(c);
-    let mut out = vec![0i8; c.cout];
+fn run_fc<A: Act, B: Act>(c: &Fc, k: FcKernel<A, B>) -> Vec<B> {
+    let (x, w, q, oq) = fc_data::<A, B>(c);
+    let mut out = vec![B::default(); c.cout];
     k(c.n, c.cout, &x, &w, &q.q(), &oq, &mut out);
     out
 }
 
-fn run_fc_i32(c: &Fc, k: FcI32Kernel) -> Vec<u8> {
-    let (x, w, q, oq) = fc_data(c);
+fn run_fc_i32<A: Act>(c: &Fc, k: FcI32Kernel<A>) -> Vec<u8> {
+    let (x, w, q, oq) = fc_data::<A, i8>(c);
     let mut out = vec![0u8; 4 * c.cout];
     k(c.n, c.cout, &x, &w, &q.q(), oq.in_zp, &mut out);
     out
@@ -213,20 +240,21 @@ fn add_mult(rng: &mut Rng, real: f64) -> (i32, i32) {
     }
 }
 
-fn run_add(c: &Add, k: fn(&AddParams, &[i8], &[i8], &mut [i8])) -> Vec<i8> {
+fn run_add<A: Act>(c: &Add, k: fn(&AddParams, &[A], &[A], &mut [A])) -> Vec<A> {
     let mut rng = Rng(c.seed);
-    let (a, b) = (bytes(&mut rng, c.len), bytes(&mut rng, c.len));
-    let oq = out_quant(&mut rng);
+    let (a, b) = (acts::<A>(&mut rng, c.len), acts::<A>(&mut rng, c.len));
+    let oq = out_quant_of::<A, A>(&mut rng);
+    let usual = if A::MAX > 127 { 15 } else { 20 };
     let left_shift = match rng.range(0, 6) {
         0 => rng.range(0, 40) as u32,
-        _ => 20,
+        _ => usual,
     };
     let (a_multiplier, a_shift) = add_mult(&mut rng, 0.5);
     let (b_multiplier, b_shift) = add_mult(&mut rng, 0.25);
-    let (out_multiplier, out_shift) = add_mult(&mut rng, 2.0 / (1 << 20) as f64);
+    let (out_multiplier, out_shift) = add_mult(&mut rng, 2.0 / (1u32 << usual) as f64);
     let p = AddParams {
-        a_zp: rng.range(-128, 127) as i32,
-        b_zp: rng.range(-128, 127) as i32,
+        a_zp: zp::<A>(&mut rng),
+        b_zp: zp::<A>(&mut rng),
         out_zp: oq.out_zp,
         left_shift,
         a_multiplier,
@@ -238,7 +266,7 @@ fn run_add(c: &Add, k: fn(&AddParams, &[i8], &[i8], &mut [i8])) -> Vec<i8> {
         min: oq.min,
         max: oq.max,
     };
-    let mut out = vec![0i8; c.len];
+    let mut out = vec![A::default(); c.len];
     k(&p, &a, &b, &mut out);
     out
 }
@@ -262,12 +290,21 @@ macro_rules! same_bits {
 }
 
 same_bits! {
-    conv2d: conv_case(false, false) => |c| run_conv(&c, false, reference::conv), run_conv(&c, false, fast::conv);
-    depthwise: conv_case(true, false) => |c| run_conv(&c, true, reference::depthwise), run_conv(&c, true, fast::depthwise);
-    conv1d: conv_case(false, true) => |c| run_conv(&c, false, reference::conv), run_conv(&c, false, fast::conv);
-    fc_i8: fc_case() => |c| run_fc_i8(&c, reference::fc_i8), run_fc_i8(&c, fast::fc_i8);
-    fc_i32: fc_case() => |c| run_fc_i32(&c, reference::fc_i32), run_fc_i32(&c, fast::fc_i32);
-    add: add_case() => |c| run_add(&c, reference::add), run_add(&c, fast::add);
+    conv2d: conv_case(false, false) => |c| run_conv::<i8, i8>(&c, false, reference::conv), run_conv::<i8, i8>(&c, false, fast::conv);
+    depthwise: conv_case(true, false) => |c| run_conv::<i8, i8>(&c, true, reference::depthwise), run_conv::<i8, i8>(&c, true, fast::depthwise);
+    conv1d: conv_case(false, true) => |c| run_conv::<i8, i8>(&c, false, reference::conv), run_conv::<i8, i8>(&c, false, fast::conv);
+    fc_i8: fc_case() => |c| run_fc::<i8, i8>(&c, reference::fc), run_fc::<i8, i8>(&c, fast::fc);
+    fc_i32: fc_case() => |c| run_fc_i32::<i8>(&c, reference::fc_i32), run_fc_i32::<i8>(&c, fast::fc_i32);
+    add: add_case() => |c| run_add::<i8>(&c, reference::add), run_add::<i8>(&c, fast::add);
+    // 16x8: int16 activations, int8 weights; the stem (int8 frame -> int16) and a demotion.
+    conv2d_i16: conv_case(false, false) => |c| run_conv::<i16, i16>(&c, false, reference::conv), run_conv::<i16, i16>(&c, false, fast::conv);
+    conv2d_i8_to_i16: conv_case(false, false) => |c| run_conv::<i8, i16>(&c, false, reference::conv), run_conv::<i8, i16>(&c, false, fast::conv);
+    conv2d_i16_to_i8: conv_case(false, false) => |c| run_conv::<i16, i8>(&c, false, reference::conv), run_conv::<i16, i8>(&c, false, fast::conv);
+    depthwise_i16: conv_case(true, false) => |c| run_conv::<i16, i16>(&c, true, reference::depthwise), run_conv::<i16, i16>(&c, true, fast::depthwise);
+    conv1d_i16: conv_case(false, true) => |c| run_conv::<i16, i16>(&c, false, reference::conv), run_conv::<i16, i16>(&c, false, fast::conv);
+    fc_i16: fc_case() => |c| run_fc::<i16, i16>(&c, reference::fc), run_fc::<i16, i16>(&c, fast::fc);
+    fc_i32_from_i16: fc_case() => |c| run_fc_i32::<i16>(&c, reference::fc_i32), run_fc_i32::<i16>(&c, fast::fc_i32);
+    add_i16: add_case() => |c| run_add::<i16>(&c, reference::add), run_add::<i16>(&c, fast::add);
 }
 
 /// Wide channels (past the depthwise block of 64) and a pointwise layer with many inputs.
@@ -294,13 +331,21 @@ fn wide_channels_match() {
         let c = Conv { s, seed };
         if dw {
             assert_eq!(
-                run_conv(&c, true, reference::depthwise),
-                run_conv(&c, true, fast::depthwise)
+                run_conv::<i8, i8>(&c, true, reference::depthwise),
+                run_conv::<i8, i8>(&c, true, fast::depthwise)
+            );
+            assert_eq!(
+                run_conv::<i16, i16>(&c, true, reference::depthwise),
+                run_conv::<i16, i16>(&c, true, fast::depthwise)
             );
         } else {
             assert_eq!(
-                run_conv(&c, false, reference::conv),
-                run_conv(&c, false, fast::conv)
+                run_conv::<i8, i8>(&c, false, reference::conv),
+                run_conv::<i8, i8>(&c, false, fast::conv)
+            );
+            assert_eq!(
+                run_conv::<i16, i16>(&c, false, reference::conv),
+                run_conv::<i16, i16>(&c, false, fast::conv)
             );
         }
     }
@@ -323,8 +368,12 @@ fn wide_channels_match() {
     for seed in 10..14 {
         let c = Conv { s, seed };
         assert_eq!(
-            run_conv(&c, false, reference::conv),
-            run_conv(&c, false, fast::conv)
+            run_conv::<i8, i8>(&c, false, reference::conv),
+            run_conv::<i8, i8>(&c, false, fast::conv)
+        );
+        assert_eq!(
+            run_conv::<i16, i16>(&c, false, reference::conv),
+            run_conv::<i16, i16>(&c, false, fast::conv)
         );
     }
     // A receptive field larger than the fast kernel's patch takes the reference path.
@@ -344,7 +393,7 @@ fn wide_channels_match() {
     assert!(s.kh * s.kw * s.cin > fast::PATCH);
     let c = Conv { s, seed: 9 };
     assert_eq!(
-        run_conv(&c, false, reference::conv),
-        run_conv(&c, false, fast::conv)
+        run_conv::<i8, i8>(&c, false, reference::conv),
+        run_conv::<i8, i8>(&c, false, fast::conv)
     );
 }

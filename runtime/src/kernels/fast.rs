@@ -21,9 +21,9 @@
 
 #[cfg(target_arch = "x86_64")]
 use super::dot::tr;
-use super::dot::{dot, dot4, dw_mac, prepare, widen, DW_GROUP, LANES, PAIR_OFFSET};
+use super::dot::{dot, dot4, prepare, DW_GROUP, LANES, PAIR_OFFSET};
 use super::requant::{requant_dsp, ChannelParams, BLOCK};
-use super::{reference, AddParams, ChannelQuant, ConvShape, OutQuant};
+use super::{reference, Act, AddParams, ChannelQuant, ConvShape, OutQuant};
 use crate::quant::{mbqm, requant_i8};
 
 /// Output channels accumulated together (an i32 array on the stack).
@@ -173,9 +173,9 @@ struct Matrix<'m> {
 /// Fully connected core: calls `emit(c0, acc)` with `acc[c] = bias[c0 + c] + Σ_i
 /// w[c0 + c][i] * (x[i] - zp)` for consecutive blocks of output channels.
 #[inline(always)]
-fn fc_core(
+fn fc_core<A: Act>(
     sc: &mut Scratch,
-    x: &[i8],
+    x: &[A],
     zp: i32,
     m: Matrix<'_>,
     mut emit: impl FnMut(usize, &[i32]),
@@ -186,7 +186,7 @@ fn fc_core(
         load_bias(q, c0, acc);
         for i0 in (0..n).step_by(CHUNK) {
             let p = &mut sc.p[..(n - i0).min(CHUNK)];
-            widen(&x[i0..i0 + p.len()], zp, p);
+            A::widen(&x[i0..i0 + p.len()], zp, p);
             prepare(p);
             rows_into(p, w, n, i0, c0, acc);
         }
@@ -194,15 +194,15 @@ fn fc_core(
     }
 }
 
-/// Fully connected, int8 output. Same contract and bits as [`reference::fc_i8`].
-pub fn fc_i8(
+/// Fully connected, activation output. Same contract and bits as [`reference::fc`].
+pub fn fc<A: Act, B: Act>(
     n: usize,
     cout: usize,
-    x: &[i8],
+    x: &[A],
     w: &[i8],
     q: &ChannelQuant<'_>,
     oq: &OutQuant,
-    out: &mut [i8],
+    out: &mut [B],
 ) {
     assert!(x.len() >= n && w.len() >= n * cout && out.len() >= cout && q.covers(cout));
     let m = Matrix { w, q, n, cout };
@@ -213,10 +213,10 @@ pub fn fc_i8(
 }
 
 /// Fully connected, int32 output. Same contract and bits as [`reference::fc_i32`].
-pub fn fc_i32(
+pub fn fc_i32<A: Act>(
     n: usize,
     cout: usize,
-    x: &[i8],
+    x: &[A],
     w: &[i8],
     q: &ChannelQuant<'_>,
     in_zp: i32,
@@ -233,13 +233,13 @@ pub fn fc_i32(
 }
 
 /// Dense convolution (pointwise, 3x3, Conv1d). Same contract and bits as [`reference::conv`].
-pub fn conv(
+pub fn conv<A: Act, B: Act>(
     s: &ConvShape,
-    x: &[i8],
+    x: &[A],
     w: &[i8],
     q: &ChannelQuant<'_>,
     oq: &OutQuant,
-    out: &mut [i8],
+    out: &mut [B],
 ) {
     assert!(x.len() >= s.in_len() && w.len() >= s.dense_weights() && out.len() >= s.out_len());
     assert!(q.covers(s.cout));
@@ -263,10 +263,10 @@ pub fn conv(
         if s.cin <= PAIR_OFFSET {
             while done + 2 <= px {
                 let (xa, xb) = (at(done), at(done + 1));
-                widen(&x[xa..xa + s.cin], oq.in_zp, &mut sc.p[..s.cin]);
+                A::widen(&x[xa..xa + s.cin], oq.in_zp, &mut sc.p[..s.cin]);
                 prepare(&mut sc.p[..s.cin]);
                 let pb = &mut sc.p[PAIR_OFFSET..][..s.cin];
-                widen(&x[xb..xb + s.cin], oq.in_zp, pb);
+                A::widen(&x[xb..xb + s.cin], oq.in_zp, pb);
                 prepare(pb);
                 let (oa, ob) = out[done * s.cout..][..2 * s.cout].split_at_mut(s.cout);
                 for c0 in (0..s.cout).step_by(ACC) {
@@ -369,13 +369,13 @@ pub fn conv(
 /// channels held in SIMD lanes.
 #[cfg(target_arch = "x86_64")]
 #[allow(clippy::too_many_arguments)]
-fn conv_transposed(
+fn conv_transposed<A: Act, B: Act>(
     s: &ConvShape,
-    x: &[i8],
+    x: &[A],
     w: &[i8],
     q: &ChannelQuant<'_>,
     oq: &OutQuant,
-    out: &mut [i8],
+    out: &mut [B],
     sc: &mut Scratch,
     rq: &mut ChannelParams,
 ) {
@@ -404,7 +404,7 @@ fn conv_transposed(
 /// long) in weight order `[ky][kx][ci]`, widened as `x - zp`, padding as 0. Rows fully
 /// inside the input are one contiguous run of `kw * cin` activations.
 #[inline(always)]
-fn fill_patch(s: &ConvShape, x: &[i8], zp: i32, oy: usize, ox: usize, patch: &mut [i16]) {
+fn fill_patch<A: Act>(s: &ConvShape, x: &[A], zp: i32, oy: usize, ox: usize, patch: &mut [i16]) {
     let row_span = s.kw * s.cin;
     let (y0, y1) = s.taps_y(oy);
     let (x0, x1) = s.taps_x(ox);
@@ -418,14 +418,14 @@ fn fill_patch(s: &ConvShape, x: &[i8], zp: i32, oy: usize, ox: usize, patch: &mu
         let iy = oy * s.stride + ky - s.pad_h;
         if x0 == 0 && x1 == s.kw {
             let ix = ox * s.stride - s.pad_w;
-            widen(&x[(iy * s.w + ix) * s.cin..][..row_span], zp, dst);
+            A::widen(&x[(iy * s.w + ix) * s.cin..][..row_span], zp, dst);
             continue;
         }
         for kx in 0..s.kw {
             let d = &mut dst[kx * s.cin..][..s.cin];
             if (x0..x1).contains(&kx) {
                 let ix = ox * s.stride + kx - s.pad_w;
-                widen(&x[(iy * s.w + ix) * s.cin..][..s.cin], zp, d);
+                A::widen(&x[(iy * s.w + ix) * s.cin..][..s.cin], zp, d);
             } else {
                 d.fill(0);
             }
@@ -434,13 +434,13 @@ fn fill_patch(s: &ConvShape, x: &[i8], zp: i32, oy: usize, ox: usize, patch: &mu
 }
 
 /// Depthwise convolution. Same contract and bits as [`reference::depthwise`].
-pub fn depthwise(
+pub fn depthwise<A: Act, B: Act>(
     s: &ConvShape,
-    x: &[i8],
+    x: &[A],
     w: &[i8],
     q: &ChannelQuant<'_>,
     oq: &OutQuant,
-    out: &mut [i8],
+    out: &mut [B],
 ) {
     assert!(s.cin == s.cout);
     assert!(x.len() >= s.in_len() && w.len() >= s.depthwise_weights() && out.len() >= s.out_len());
@@ -466,7 +466,7 @@ pub fn depthwise(
                             let xs = &x[(iy * s.w + ix) * c + c0..][..cb];
                             let ws = &w[(ky * s.kw + kx) * c + c0..][..cb];
                             for ((a, &xv), &wv) in acc.iter_mut().zip(xs).zip(ws) {
-                                let d = (xv as i16).wrapping_sub(oq.in_zp as i16) as i32;
+                                let d = xv.widen1(oq.in_zp) as i32;
                                 *a = a.wrapping_add(d * wv as i32);
                             }
                         }
@@ -498,7 +498,7 @@ pub fn depthwise(
                                         w.get_unchecked(wi..wi + DW_GROUP),
                                     )
                                 };
-                                dw_mac(&mut r, xs, ws, oq.in_zp);
+                                A::dw_mac(&mut r, xs, ws, oq.in_zp);
                             }
                         }
                         *a = r;
@@ -511,7 +511,7 @@ pub fn depthwise(
                             let xs = &x[(iy * s.w + ix) * c + cg..][..a.len()];
                             let ws = &w[(ky * s.kw + kx) * c + cg..][..a.len()];
                             for ((a, &xv), &wv) in a.iter_mut().zip(xs).zip(ws) {
-                                *a = a.wrapping_add((xv as i32 - oq.in_zp) * wv as i32);
+                                *a = a.wrapping_add(xv.widen1(oq.in_zp) as i32 * wv as i32);
                             }
                         }
                     }
@@ -522,11 +522,21 @@ pub fn depthwise(
     }
 }
 
-/// TFLite's int8 ADD. Same contract and bits as [`reference::add`]: each input's rescaled
-/// value depends only on its int8 code, so the two rescalings are tabulated once per call
+/// TFLite's ADD. Same contract and bits as [`reference::add`]. For int8 each input's
+/// rescaled value depends only on its code, so the two rescalings are tabulated once per call
 /// (2 x 256 entries, computed with the reference formula) and each element costs two
-/// lookups, a wrapping add and the output requantization.
-pub fn add(p: &AddParams, a: &[i8], b: &[i8], out: &mut [i8]) {
+/// lookups, a wrapping add and the output requantization. int16 (65,536 codes: no table)
+/// runs the reference formula.
+pub fn add<A: Act>(p: &AddParams, a: &[A], b: &[A], out: &mut [A]) {
+    if let (Some(a8), Some(b8)) = (A::as_i8(a), A::as_i8(b)) {
+        if let Some(o8) = A::as_i8_mut(out) {
+            return add_i8(p, a8, b8, o8);
+        }
+    }
+    reference::add(p, a, b, out)
+}
+
+fn add_i8(p: &AddParams, a: &[i8], b: &[i8], out: &mut [i8]) {
     assert!(a.len() >= out.len() && b.len() >= out.len());
     let ls = p.left_shift.min(30);
     let table = |zp: i32, m: i32, sh: i32| {

@@ -1,4 +1,5 @@
-//! int8 kernels (TFLite's scheme): the plain [`reference`] kernels, which define the bits, and
+//! int8 and int16 kernels (TFLite's int8 and 16x8 schemes: int8 weights, activations of
+//! either type, generic over [`Act`]): the plain [`reference`] kernels, which define the bits, and
 //! the [`fast`] ones the policy runs, which must produce the same bits for every input (the
 //! property test `tests/kernels_match.rs` checks this over random shapes, values and
 //! quantization parameters).
@@ -16,6 +17,110 @@ pub mod dot;
 pub mod fast;
 pub mod reference;
 pub mod requant;
+
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for i8 {}
+    impl Sealed for i16 {}
+}
+
+/// An activation element type: `i8` or `i16` (int16 tensors are symmetric: zero point 0,
+/// which `model_format` validates). The kernels are generic over their input and output
+/// types; every method is the same arithmetic for both, so one kernel body serves all four
+/// combinations and the fast kernels keep a single proof of equality with the reference.
+pub trait Act: Copy + Default + sealed::Sealed + 'static {
+    /// Lowest and highest code.
+    const MIN: i32;
+    const MAX: i32;
+    /// The code as i32.
+    fn get(self) -> i32;
+    /// The code of `v`, which the caller has clamped into `MIN..=MAX`.
+    fn put(v: i32) -> Self;
+    /// `x[i] - zp` as i16 into `out` (int8: exact, within ±255; int16: `zp` is 0).
+    fn widen(x: &[Self], zp: i32, out: &mut [i16]);
+    /// `self - zp` as i16 (the same value [`Act::widen`] writes).
+    fn widen1(self, zp: i32) -> i16;
+    /// One depthwise tap for [`dot::DW_GROUP`] channels: `r[j] += (x[j] - zp) * w[j]`.
+    fn dw_mac(r: &mut [i32; dot::DW_GROUP], x: &[Self], w: &[i8], zp: i32);
+    /// The slice as int8, when it is (the int8-only SIMD paths).
+    fn as_i8(s: &[Self]) -> Option<&[i8]>;
+    /// The slice as int8, mutably, when it is.
+    fn as_i8_mut(s: &mut [Self]) -> Option<&mut [i8]>;
+}
+
+impl Act for i8 {
+    const MIN: i32 = -128;
+    const MAX: i32 = 127;
+    #[inline(always)]
+    fn get(self) -> i32 {
+        self as i32
+    }
+    #[inline(always)]
+    fn put(v: i32) -> i8 {
+        v as i8
+    }
+    #[inline(always)]
+    fn widen(x: &[i8], zp: i32, out: &mut [i16]) {
+        dot::widen(x, zp, out)
+    }
+    #[inline(always)]
+    fn widen1(self, zp: i32) -> i16 {
+        (self as i16).wrapping_sub(zp as i16)
+    }
+    #[inline(always)]
+    fn dw_mac(r: &mut [i32; dot::DW_GROUP], x: &[i8], w: &[i8], zp: i32) {
+        dot::dw_mac(r, x, w, zp)
+    }
+    #[inline(always)]
+    fn as_i8(s: &[i8]) -> Option<&[i8]> {
+        Some(s)
+    }
+    #[inline(always)]
+    fn as_i8_mut(s: &mut [i8]) -> Option<&mut [i8]> {
+        Some(s)
+    }
+}
+
+impl Act for i16 {
+    const MIN: i32 = -32768;
+    const MAX: i32 = 32767;
+    #[inline(always)]
+    fn get(self) -> i32 {
+        self as i32
+    }
+    #[inline(always)]
+    fn put(v: i32) -> i16 {
+        v as i16
+    }
+    #[inline(always)]
+    fn widen(x: &[i16], zp: i32, out: &mut [i16]) {
+        // zp is 0 for every validated int16 tensor: a copy. The subtraction keeps the
+        // formula the reference's for any zero point that does not overflow.
+        let zp = zp as i16;
+        for (o, &v) in out.iter_mut().zip(x) {
+            *o = v.wrapping_sub(zp);
+        }
+    }
+    #[inline(always)]
+    fn widen1(self, zp: i32) -> i16 {
+        self.wrapping_sub(zp as i16)
+    }
+    #[inline(always)]
+    fn dw_mac(r: &mut [i32; dot::DW_GROUP], x: &[i16], w: &[i8], zp: i32) {
+        let (x, w) = (&x[..dot::DW_GROUP], &w[..dot::DW_GROUP]);
+        for j in 0..dot::DW_GROUP {
+            r[j] = r[j].wrapping_add((x[j] as i32).wrapping_sub(zp).wrapping_mul(w[j] as i32));
+        }
+    }
+    #[inline(always)]
+    fn as_i8(_: &[i16]) -> Option<&[i8]> {
+        None
+    }
+    #[inline(always)]
+    fn as_i8_mut(_: &mut [i16]) -> Option<&mut [i8]> {
+        None
+    }
+}
 
 /// Per-output-channel bias, Q31 multiplier and shift, borrowed from the policy file
 /// (`4 * C`, `4 * C` and `C` bytes: i32 LE, i32 LE, i8).
@@ -44,8 +149,9 @@ impl<'a> ChannelQuant<'a> {
     }
 }
 
-/// Zero points and the fused-activation clamp of an int8-output op. All four are int8
-/// values (`-128..=127`, `min <= max`), as `model_format` validates; the kernels rely on it.
+/// Zero points and the fused-activation clamp of an op with an activation output. Each lies
+/// within its tensor's type (`min <= max` within the output's), as `model_format` validates;
+/// the kernels rely on it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct OutQuant {
     pub in_zp: i32,
@@ -127,7 +233,7 @@ pub struct AddParams {
     pub max: i32,
 }
 
-/// Rescaling of one int8 value to another quantization (Concat's inputs, AvgPool's sum).
+/// Rescaling of one activation to another quantization (Concat's inputs, AvgPool's sum).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Rescale {
     pub in_zp: i32,
@@ -136,9 +242,10 @@ pub struct Rescale {
     pub shift: i32,
 }
 
-/// The signature shared by [`reference::conv`], [`fast::conv`] and the depthwise kernels.
-pub type ConvKernel = fn(&ConvShape, &[i8], &[i8], &ChannelQuant<'_>, &OutQuant, &mut [i8]);
-/// The signature of the int8-output fully connected kernels.
-pub type FcI8Kernel = fn(usize, usize, &[i8], &[i8], &ChannelQuant<'_>, &OutQuant, &mut [i8]);
+/// The signature shared by [`reference::conv`], [`fast::conv`] and the depthwise kernels
+/// (input type `A`, output type `B`).
+pub type ConvKernel<A, B> = fn(&ConvShape, &[A], &[i8], &ChannelQuant<'_>, &OutQuant, &mut [B]);
+/// The signature of the activation-output fully connected kernels.
+pub type FcKernel<A, B> = fn(usize, usize, &[A], &[i8], &ChannelQuant<'_>, &OutQuant, &mut [B]);
 /// The signature of the int32-output fully connected kernels.
-pub type FcI32Kernel = fn(usize, usize, &[i8], &[i8], &ChannelQuant<'_>, i32, &mut [u8]);
+pub type FcI32Kernel<A> = fn(usize, usize, &[A], &[i8], &ChannelQuant<'_>, i32, &mut [u8]);

@@ -10,8 +10,8 @@
 //! with is non-negative (validated files always are; a block with a negative one takes
 //! the general `requant_i8`).
 
-use super::{ChannelQuant, OutQuant};
-use crate::quant::requant_i8;
+use super::{Act, ChannelQuant, OutQuant};
+use crate::quant::requant;
 
 /// Channels decoded at a time.
 pub const BLOCK: usize = 256;
@@ -20,12 +20,18 @@ pub const BLOCK: usize = 256;
 /// `right = clamp(-s, 0, 31)` and `mask = 2^right - 1` precomputed.
 #[inline(always)]
 pub fn requant_lean(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &OutQuant) -> i8 {
+    requant_lean32(acc, m, left, right, mask, oq) as i8
+}
+
+/// [`requant_lean`] before the cast: the clamped code (any output type).
+#[inline(always)]
+pub fn requant_lean32(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &OutQuant) -> i32 {
     let x = acc.saturating_mul(1 << left);
     // m >= 0, so x * m is never i32::MIN * i32::MIN: SRDHM needs no saturation here.
     let y = ((x as i64 * m as i64 + (1 << 30)) >> 31) as i32;
     let threshold = (mask >> 1) + (y < 0) as i32;
     let r = (y >> right) + ((y & mask) > threshold) as i32;
-    r.saturating_add(oq.out_zp).clamp(oq.min, oq.max) as i8
+    r.saturating_add(oq.out_zp).clamp(oq.min, oq.max)
 }
 
 /// `requant_i8(acc, m, -e, ...)` for `m >= 0` and a right shift `e` in `2..=31` (no left
@@ -47,12 +53,18 @@ pub fn requant_lean(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &Out
 /// `tests/quant.rs` checks it against `requant_i8` over the edges and a random sweep.
 #[inline(always)]
 pub fn requant_dsp(acc: i32, m: i32, khi: i32, sh: u32, oq: &OutQuant) -> i8 {
+    requant_dsp32(acc, m, khi, sh, oq) as i8
+}
+
+/// [`requant_dsp`] before the cast: the clamped code (any output type).
+#[inline(always)]
+pub fn requant_dsp32(acc: i32, m: i32, khi: i32, sh: u32, oq: &OutQuant) -> i32 {
     let lo = ((acc as u32) & 0x8000_0000) | 0x4000_0000;
     let hi = khi.wrapping_add(acc >> 31);
     let nudge = ((hi as i64) << 32) | lo as i64;
     let t = nudge.wrapping_add(acc as i64 * m as i64);
     let r = ((t >> 32) as i32) >> (sh & 31);
-    r.saturating_add(oq.out_zp).clamp(oq.min, oq.max) as i8
+    r.saturating_add(oq.out_zp).clamp(oq.min, oq.max)
 }
 
 /// Decoded multipliers and shifts of channels `[base, base + len)`.
@@ -132,16 +144,17 @@ impl ChannelParams {
         (self.base, self.len) = (c0, len);
     }
 
-    /// Requantizes `acc` (channels `c0..c0 + acc.len()` of `total`) into `out`.
+    /// Requantizes `acc` (channels `c0..c0 + acc.len()` of `total`) into `out` (int8 or
+    /// int16: the same formulas; the SIMD paths pack to the output's width at the end).
     #[inline(always)]
-    pub fn apply(
+    pub fn apply<B: Act>(
         &mut self,
         q: &ChannelQuant<'_>,
         c0: usize,
         total: usize,
         acc: &[i32],
         oq: &OutQuant,
-        out: &mut [i8],
+        out: &mut [B],
     ) {
         let n = acc.len();
         self.ensure(q, c0, n, total);
@@ -154,7 +167,7 @@ impl ChannelParams {
         #[cfg(target_arch = "arm")]
         if self.dsp {
             for j in 0..n {
-                out[j] = requant_dsp(acc[j], m[j], khi[j], sh[j] as u32, oq);
+                out[j] = B::put(requant_dsp32(acc[j], m[j], khi[j], sh[j] as u32, oq));
             }
             return;
         }
@@ -172,17 +185,17 @@ impl ChannelParams {
                     &mut out[done..],
                 );
             for j in done..n {
-                out[j] = if self.dsp {
-                    requant_dsp(acc[j], m[j], khi[j], sh[j] as u32, oq)
+                out[j] = B::put(if self.dsp {
+                    requant_dsp32(acc[j], m[j], khi[j], sh[j] as u32, oq)
                 } else {
                     let (l, r) = (left[j] as u32, right[j] as u32);
-                    requant_lean(acc[j], m[j], l, r, mask[j], oq)
-                };
+                    requant_lean32(acc[j], m[j], l, r, mask[j], oq)
+                });
             }
         } else {
             for j in 0..n {
                 let s = left[j] - right[j];
-                out[j] = requant_i8(acc[j], m[j], s, oq.out_zp, oq.min, oq.max);
+                out[j] = B::put(requant(acc[j], m[j], s, oq.out_zp, oq.min, oq.max));
             }
         }
     }
@@ -191,14 +204,14 @@ impl ChannelParams {
 /// Not x86_64, or AVX2 (which did the groups already): nothing more done in groups.
 #[cfg(any(not(target_arch = "x86_64"), target_feature = "avx2"))]
 #[inline(always)]
-fn lean4(
+fn lean4<B: Act>(
     _acc: &[i32],
     _m: &[i32],
     _left: &[i32],
     _rmul: &[i32],
     _mask: &[i32],
     _oq: &OutQuant,
-    _out: &mut [i8],
+    _out: &mut [B],
 ) -> usize {
     0
 }
@@ -212,18 +225,22 @@ fn lean4(
 /// - the arithmetic right shift by `r` is `((y ^ s) >>> r) ^ s` (`s` = the sign mask), the
 ///   logical shift a multiply-high by `2^(32 - r)`, and `r = 0` lanes keep `y`;
 /// - `saturating_add(zp)` and the clamp run in i16 after a saturating pack (any value beyond
-///   ±32767 clamps to the int8 bounds either way).
+///   ±32767 clamps to the int8 bounds either way; an int16 output takes this path only with
+///   zero point 0, where saturating to ±32767 first is the same clamp).
 #[cfg(all(target_arch = "x86_64", not(target_feature = "avx2")))]
 #[inline(always)]
-fn lean4(
+fn lean4<B: Act>(
     acc: &[i32],
     m: &[i32],
     left: &[i32],
     rmul: &[i32],
     mask: &[i32],
     oq: &OutQuant,
-    out: &mut [i8],
+    out: &mut [B],
 ) -> usize {
+    if B::MAX > 127 && oq.out_zp != 0 {
+        return 0;
+    }
     use core::arch::x86_64::*;
     let n = acc
         .len()
@@ -234,8 +251,9 @@ fn lean4(
         .min(out.len());
     let mut done = 0;
     // SAFETY: SSE2 is part of the x86_64 baseline. Each group reads 4 i32 at `done` of every
-    // parameter slice with `done + 4 <= n`, and `n` is at most every slice's length; the
-    // result is copied out through a local array.
+    // parameter slice with `done + 4 <= n`, and `n` is at most every slice's length; int8
+    // results are copied out through a local array, int16 ones stored as 4 elements (8
+    // bytes) at element `done` of `out`.
     unsafe {
         let ld = |s: &[i32], i: usize| _mm_loadu_si128(s.as_ptr().add(i) as *const __m128i);
         let zero = _mm_setzero_si128();
@@ -276,9 +294,14 @@ fn lean4(
             // + zp, clamp, to int8.
             let q16 = _mm_packs_epi32(q, q);
             let q16 = _mm_min_epi16(_mm_max_epi16(_mm_adds_epi16(q16, zp), lo), hi);
-            let b = _mm_cvtsi128_si32(_mm_packs_epi16(q16, q16)).to_le_bytes();
-            for (o, v) in out[done..done + 4].iter_mut().zip(b) {
-                *o = v as i8;
+            if B::MAX > 127 {
+                // Four i16 lanes: the low 8 bytes (`done + 4 <= n <= out.len()`).
+                _mm_storel_epi64(out.as_mut_ptr().add(done) as *mut __m128i, q16);
+            } else {
+                let b = _mm_cvtsi128_si32(_mm_packs_epi16(q16, q16)).to_le_bytes();
+                for (o, v) in out[done..done + 4].iter_mut().zip(b) {
+                    *o = B::put(v as i8 as i32);
+                }
             }
             done += 4;
         }
@@ -289,14 +312,14 @@ fn lean4(
 /// Without AVX2: nothing done in groups of 8.
 #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
 #[inline(always)]
-fn lean8(
+fn lean8<B: Act>(
     _acc: &[i32],
     _m: &[i32],
     _left: &[i32],
     _right: &[i32],
     _mask: &[i32],
     _oq: &OutQuant,
-    _out: &mut [i8],
+    _out: &mut [B],
 ) -> usize {
     0
 }
@@ -312,14 +335,14 @@ fn lean8(
 ///   value beyond that clamps to the int8 bounds either way.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 #[inline(always)]
-fn lean8(
+fn lean8<B: Act>(
     acc: &[i32],
     m: &[i32],
     left: &[i32],
     right: &[i32],
     mask: &[i32],
     oq: &OutQuant,
-    out: &mut [i8],
+    out: &mut [B],
 ) -> usize {
     use core::arch::x86_64::*;
     let n = acc
@@ -331,8 +354,8 @@ fn lean8(
         .min(out.len());
     let groups = n / 8;
     // SAFETY: AVX2 is enabled for this build (cfg above). Group g reads 8 i32 at `8 * g` of
-    // each parameter slice and writes 8 bytes at `8 * g` of `out`; `8 * g + 8 <= n`, and `n`
-    // is at most every slice's length.
+    // each parameter slice and writes 8 elements (8 or 16 bytes) at element `8 * g` of `out`;
+    // `8 * g + 8 <= n`, and `n` is at most every slice's length.
     unsafe {
         let ld = |s: &[i32], g: usize| _mm256_loadu_si256(s.as_ptr().add(8 * g) as *const __m256i);
         let nudge = _mm256_set1_epi64x(1 << 30);
@@ -365,8 +388,13 @@ fn lean8(
             );
             let q = _mm256_min_epi32(_mm256_max_epi32(_mm256_add_epi32(q, zp), lo), hi);
             let p16 = _mm_packs_epi32(_mm256_castsi256_si128(q), _mm256_extracti128_si256(q, 1));
-            let p8 = _mm_packs_epi16(p16, p16);
-            _mm_storel_epi64(out.as_mut_ptr().add(8 * g) as *mut __m128i, p8);
+            if B::MAX > 127 {
+                // Clamped within int16 already: the pack is exact; 16 bytes of i16 lanes.
+                _mm_storeu_si128(out.as_mut_ptr().add(8 * g) as *mut __m128i, p16);
+            } else {
+                let p8 = _mm_packs_epi16(p16, p16);
+                _mm_storel_epi64(out.as_mut_ptr().add(8 * g) as *mut __m128i, p8);
+            }
         }
     }
     groups * 8
