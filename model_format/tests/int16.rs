@@ -2,20 +2,10 @@
 //! refusal with its typed error. A minimal graph: frame -FC-> latent (int16); history
 //! (int16) -FC-> hidden -Lut-> hidden2 -FC-> logits; scalars (int16) -FC-> value.
 
-use model_format::*;
+mod common;
 
-fn t(dims: &[u16], dtype: DType, zp: i32, scale: f32) -> Tensor {
-    let mut shape = [0; 3];
-    shape[..dims.len()].copy_from_slice(dims);
-    Tensor {
-        shape,
-        rank: dims.len() as u8,
-        dtype,
-        scale,
-        zero_point: zp,
-        offset: 0,
-    }
-}
+use common::{header, t};
+use model_format::*;
 
 struct Blobs(Vec<[Vec<u8>; 4]>, Vec<u8>);
 
@@ -88,45 +78,6 @@ fn ops(b: &Blobs) -> Vec<Op<'_>> {
             params: w(3),
         },
     ]
-}
-
-fn header() -> Header<'static> {
-    Header {
-        provenance: Provenance {
-            label: "rel-0.5",
-            steps: 0,
-            seed: 1,
-            source_revision: "test",
-            note: "",
-        },
-        observation: ObservationSpec {
-            frame_height: 64,
-            frame_width: 64,
-            frame_channels: 3,
-            stack: 4,
-            scalar_count: 5,
-            scalar_order: [0, 1, 2, 3, 4],
-        },
-        action_space: ActionSpaceSpec {
-            config: 7,
-            actions: 10,
-            steer_count: 5,
-            throttle_milli: [0, 200],
-        },
-        io: IoSpec {
-            frame: 0,
-            latent: 1,
-            history: 2,
-            scalars: 3,
-            logits: 4,
-            value: 5,
-            encoder_ops: 1,
-        },
-        arena_bytes: 0,
-        macs_per_step: 0,
-        tensor_count: 0,
-        op_count: 0,
-    }
 }
 
 /// Builds the graph after `edit` changes its tensors or ops.

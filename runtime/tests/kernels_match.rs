@@ -397,3 +397,23 @@ fn wide_channels_match() {
         run_conv::<i8, i8>(&c, false, fast::conv)
     );
 }
+
+/// The int16 table: exact at the samples, linear between them, clamped.
+#[test]
+fn int16_lookup_interpolates_between_samples() {
+    // t[k] = 100 k - 25600: a straight line, so every input maps to x * 100 / 128 + ... .
+    let table: Vec<u8> = (0..513i32)
+        .flat_map(|k| ((100 * k - 25600).clamp(-32768, 32767) as i16).to_le_bytes())
+        .collect();
+    let x: Vec<i16> = vec![-32768, -32767, -32704, 0, 64, 127, 128, 32767];
+    let mut out = vec![0i16; x.len()];
+    reference::lut16(&table, &x, &mut out);
+    for (&xi, &o) in x.iter().zip(&out) {
+        let u = xi as i32 + 32768;
+        let (k, f) = (u >> 7, u & 127);
+        let want = (100 * k - 25600) + ((100 * f + 64) >> 7);
+        assert_eq!(o as i32, want, "x = {xi}");
+    }
+    assert_eq!(out[0], -25600); // sample 0 exactly
+    assert_eq!(out[3], 0); // x = 0 is sample 256
+}

@@ -1,8 +1,9 @@
-//! `Policy`: loading errors, the history ring, determinism, reference == fast, and the
-//! property that no input or steering state ever yields a masked action.
+//! `Policy`: loading errors, the history ring, determinism, reference == fast (int8 and
+//! int16 activations), and the property that no input or steering state ever yields a
+//! masked action.
 mod support;
 
-use model_format::PolicyFile;
+use model_format::{DType, PolicyFile};
 use proptest::prelude::*;
 use runtime::actions::{ActionConfig, SteerState};
 use runtime::{Decision, Error, Kernels, Policy, FRAME_BYTES};
@@ -20,8 +21,13 @@ fn frame(seed: u64) -> Box<[u8; FRAME_BYTES]> {
 const SCALARS: [f32; 5] = [0.2, 0.4, -0.1, 0.3, 0.05];
 
 fn run(file: &[u8], frames: &[u64], k: Kernels) -> Vec<Decision> {
-    let mut arena = vec![0u8; Policy::arena_bytes(file).unwrap()];
-    let mut p = Policy::new(file, &mut arena).unwrap();
+    run_at(file, frames, k, 0)
+}
+
+/// [`run`] in an arena starting `skew` bytes into its buffer.
+fn run_at(file: &[u8], frames: &[u64], k: Kernels, skew: usize) -> Vec<Decision> {
+    let mut buf = vec![0u8; Policy::arena_bytes(file).unwrap() + skew];
+    let mut p = Policy::new(file, &mut buf[skew..]).unwrap();
     p.set_kernels(k);
     frames
         .iter()
@@ -125,26 +131,28 @@ fn decisions_depend_only_on_the_last_four_frames_and_state() {
     assert_ne!(a[0].logits(), b[0].logits());
 }
 
+/// For int8 and int16 test graphs of every configuration: the reference and fast kernels
+/// decide alike, runs repeat, and an arena at an odd address changes nothing.
 #[test]
 fn reference_and_fast_kernels_agree_and_runs_are_deterministic() {
-    for (i, c) in ActionConfig::ALL.into_iter().enumerate() {
-        let file = testgraph::tiny(c, 10 + i as u64);
-        let frames: Vec<u64> = (0..6).map(|s| 1000 * i as u64 + s).collect();
-        let fast = run(&file, &frames, Kernels::Fast);
-        assert_eq!(
-            fast,
-            run(&file, &frames, Kernels::Reference),
-            "{}",
-            c.label()
-        );
-        assert_eq!(fast, run(&file, &frames, Kernels::Fast));
-        // The logits are not all equal (a degenerate graph would hide argmax bugs).
-        assert!(
-            fast.iter()
-                .any(|d| d.logits().iter().any(|l| *l != d.logits()[0])),
-            "{}",
-            c.label()
-        );
+    let graphs: [(&str, fn(ActionConfig, u64) -> Vec<u8>); 2] =
+        [("int8", testgraph::tiny), ("int16", testgraph::tiny_i16)];
+    for (kind, graph) in graphs {
+        for (i, c) in ActionConfig::ALL.into_iter().enumerate() {
+            let file = graph(c, 10 + i as u64);
+            let frames: Vec<u64> = (0..6).map(|s| 1000 * i as u64 + s).collect();
+            let fast = run(&file, &frames, Kernels::Fast);
+            let what = format!("{kind} {}", c.label());
+            assert_eq!(fast, run(&file, &frames, Kernels::Reference), "{what}");
+            assert_eq!(fast, run(&file, &frames, Kernels::Fast), "{what}");
+            assert_eq!(fast, run_at(&file, &frames, Kernels::Fast, 1), "{what}");
+            // The logits are not all equal (a degenerate graph would hide argmax bugs).
+            assert!(
+                fast.iter()
+                    .any(|d| d.logits().iter().any(|l| *l != d.logits()[0])),
+                "{what}"
+            );
+        }
     }
 }
 
@@ -210,5 +218,56 @@ proptest! {
             prop_assert!(lo <= d.steer_tenths && d.steer_tenths <= hi);
             prop_assert_eq!(p.steer_state().steer_tenths, d.steer_tenths);
         }
+    }
+}
+
+#[test]
+fn int16_graphs_have_int16_activations_and_one_byte_of_alignment_slack() {
+    let file = testgraph::tiny_i16(ActionConfig::Rel05, 3);
+    let pf = PolicyFile::parse(&file).unwrap();
+    let io = pf.header.io;
+    for id in [io.latent, io.history, io.scalars] {
+        assert_eq!(pf.tensors()[id as usize].dtype, DType::I16);
+    }
+    assert_eq!(
+        Policy::arena_bytes(&file).unwrap(),
+        pf.header.arena_bytes as usize + 1
+    );
+    // An int8 file needs no slack.
+    let f8 = testgraph::tiny(ActionConfig::Rel05, 3);
+    let h8 = PolicyFile::parse(&f8).unwrap().header;
+    assert_eq!(Policy::arena_bytes(&f8).unwrap(), h8.arena_bytes as usize);
+}
+
+#[test]
+fn paper_sized_int16_graph_reference_equals_fast() {
+    let file = testgraph::paper_like_i16(ActionConfig::Rel05, 5);
+    let frames = [1u64, 2, 3];
+    assert_eq!(
+        run(&file, &frames, Kernels::Fast),
+        run(&file, &frames, Kernels::Reference)
+    );
+}
+
+#[test]
+fn int16_scalars_are_quantized_to_int16_codes() {
+    let file = testgraph::tiny_i16(ActionConfig::F05, 4);
+    let pf = PolicyFile::parse(&file).unwrap();
+    let sc = pf.tensors()[pf.header.io.scalars as usize];
+    let order = pf.header.observation.scalar_order;
+    let mut arena = vec![0u8; Policy::arena_bytes(&file).unwrap()];
+    let mut p = Policy::new(&file, &mut arena).unwrap();
+    let scalars = [0.2, -0.4, f32::INFINITY, f32::NAN, 0.05];
+    p.step(&frame(1), &scalars);
+    let bytes = p.tensor_bytes(pf.header.io.scalars).unwrap();
+    for (k, &kind) in order.iter().enumerate() {
+        let got = i16::from_le_bytes([bytes[2 * k], bytes[2 * k + 1]]);
+        let x = scalars[kind as usize];
+        let want = if x.is_nan() {
+            0
+        } else {
+            (x / sc.scale).round().clamp(-32768.0, 32767.0) as i16
+        };
+        assert_eq!(got, want, "scalar {kind} = {x}");
     }
 }
