@@ -20,7 +20,7 @@ if [ ! -f "$OUT/train/train.done" ]; then
   fi
   touch "$OUT/train/train.done"
 fi
-# Exit 2: the file is written but float-vs-int8 agreement is below 99 % (issue 5's known gap):
+# Exit 2: the file is written but float-vs-integer agreement is below 99 %:
 # say so and go on; any other failure stops the job.
 rc=0
 "$REINS" export "$OUT/train" --out "$OUT/rel-0.5.rpol" || rc=$?

@@ -8,10 +8,15 @@ use runtime::actions::ActionConfig;
 
 use crate::arch::ArchSpec;
 use crate::export::float_net::FloatNet;
-use crate::export::{export_policy, CalibEpisode, ExportError, ProvenanceInfo, FRAME_BYTES};
+use crate::export::{
+    export_policy_with, CalibEpisode, ExportError, ProvenanceInfo, QuantOptions, FRAME_BYTES,
+};
+use model_format::DType;
 
-/// File name of the golden policy in `fixtures/golden/`.
+/// File name of the golden policy in `fixtures/golden/` (int16 activations, the default).
 pub const GOLDEN_NAME: &str = "tiny-rel-0.5";
+/// The same network exported with int8 activations.
+pub const GOLDEN_INT8_NAME: &str = "tiny-rel-0.5-int8";
 /// Weight seed of the golden network.
 pub const GOLDEN_SEED: u64 = 20260101;
 
@@ -61,11 +66,32 @@ pub fn golden_policy() -> Result<Vec<u8>, ExportError> {
     policy_for(&ArchSpec::tiny(), ActionConfig::Rel05, GOLDEN_SEED)
 }
 
-/// A random-weight policy of any preset and configuration (the golden file, benches).
+/// Builds the int8-activation golden policy file bytes.
+pub fn golden_policy_int8() -> Result<Vec<u8>, ExportError> {
+    policy_for_with(
+        &ArchSpec::tiny(),
+        ActionConfig::Rel05,
+        GOLDEN_SEED,
+        DType::I8,
+    )
+}
+
+/// A random-weight policy of any preset and configuration (the golden file, benches), with
+/// the default activations.
 pub fn policy_for(
     arch: &ArchSpec,
     config: ActionConfig,
     seed: u64,
+) -> Result<Vec<u8>, ExportError> {
+    policy_for_with(arch, config, seed, QuantOptions::default().activations)
+}
+
+/// [`policy_for`] with `activations` (int8 or int16).
+pub fn policy_for_with(
+    arch: &ArchSpec,
+    config: ActionConfig,
+    seed: u64,
+    activations: DType,
 ) -> Result<Vec<u8>, ExportError> {
     let net = FloatNet::random(arch, seed).with_actions(config.action_count());
     let episodes = synthetic_episodes(seed ^ 0x5eed, 4, 16);
@@ -75,5 +101,9 @@ pub fn policy_for(
         source_revision: "golden".into(),
         note: "random weights, synthetic calibration".into(),
     };
-    export_policy(&net, config, &episodes, &info)
+    let q = QuantOptions {
+        activations,
+        ..QuantOptions::default()
+    };
+    export_policy_with(&net, config, &episodes, &info, q)
 }

@@ -61,6 +61,12 @@ pub fn describe(bytes: &[u8]) -> Result<String, FormatError> {
         a.steer_count,
         a.throttle_milli
     );
+    let latent = f.tensors()[h.io.latent as usize].dtype;
+    let _ = writeln!(
+        s,
+        "activations    {} (weights int8; the frame int8)",
+        latent.name()
+    );
     let _ = writeln!(s, "arena          {} bytes", h.arena_bytes);
     let _ = writeln!(s, "MACs per step  {}", h.macs_per_step);
     let _ = writeln!(
@@ -73,7 +79,11 @@ pub fn describe(bytes: &[u8]) -> Result<String, FormatError> {
         let _ = writeln!(
             s,
             "  t{i:<3} {:>4} {:<12} scale {:.6e} zp {:>4} @ {}",
-            if t.dtype == DType::I8 { "i8" } else { "i32" },
+            match t.dtype {
+                DType::I8 => "i8",
+                DType::I16 => "i16",
+                DType::I32 => "i32",
+            },
             dims(t.dims()),
             t.scale,
             t.zero_point,

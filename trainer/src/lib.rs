@@ -1,6 +1,6 @@
 //! reins trainer: everything offline and everything the `reins` command line does.
 //!
-//! Modules are added per concern: `export` (float network -> int8 policy file),
+//! Modules are added per concern: `export` (float network -> integer policy file),
 //! `ppo`, `autoencoder`, `loop_run` (fixed-rate loop + MCAP), `eval`, `study`.
 pub mod arch;
 pub mod autoencoder;

@@ -91,9 +91,22 @@ fn export_writes_a_policy_file_the_runtime_loads() {
         calib_steps: 1000,
         holdout_steps: 200,
         max_episode_steps: 100,
+        activations: export::Activations::Int16,
+        rounding: export::WeightRounding::Gptq,
     })
     .unwrap();
     let bytes = std::fs::read(&out).unwrap();
+    // The default: int16 activations (the frame stays int8).
+    let pf = model_format::PolicyFile::parse(&bytes).unwrap();
+    let io = pf.header.io;
+    assert_eq!(
+        pf.tensors()[io.latent as usize].dtype,
+        model_format::DType::I16
+    );
+    assert_eq!(
+        pf.tensors()[io.frame as usize].dtype,
+        model_format::DType::I8
+    );
     let n = runtime::Policy::arena_bytes(&bytes).expect("valid policy file");
     let mut arena = vec![0u8; n];
     let p = runtime::Policy::new(&bytes, &mut arena).expect("runtime loads the exported file");

@@ -1,7 +1,8 @@
 //! Golden policy files in `fixtures/golden/`, each with its description `.txt`:
 //!
 //! - `tiny-rel-0.5`: seeded random weights of the tiny network, calibrated on seeded synthetic
-//!   frames (`trainer::golden`). No training, no simulator: it isolates the export arithmetic.
+//!   frames (`trainer::golden`), int16 activations (the default). No training, no simulator:
+//!   it isolates the export arithmetic. `tiny-rel-0.5-int8`: the same with int8 activations.
 //! - `trained-tiny-rel-0.5`: the checkpoint stored in `fixtures/runs/tiny-rel-0.5/` (a short
 //!   `reins train --preset tiny` run), exported through `reins export`'s own path: calibration
 //!   on deterministic simulator rollouts of the float policy, then quantization.
@@ -65,6 +66,17 @@ fn golden_policy_file_is_rebuilt_bit_for_bit() {
 }
 
 #[test]
+fn int8_golden_policy_file_is_rebuilt_bit_for_bit() {
+    let bytes = trainer::golden::golden_policy_int8().expect("int8 golden export");
+    let f = model_format::PolicyFile::parse(&bytes).unwrap();
+    assert!(f
+        .tensors()
+        .iter()
+        .all(|t| t.dtype != model_format::DType::I16));
+    check_golden(trainer::golden::GOLDEN_INT8_NAME, &bytes);
+}
+
+#[test]
 fn stored_checkpoint_exports_bit_for_bit() {
     let run = fixtures().join("runs/tiny-rel-0.5");
     let opts = ExportOptions {
@@ -72,6 +84,7 @@ fn stored_checkpoint_exports_bit_for_bit() {
         holdout_steps: 300,
         max_episode_steps: 200,
         revision: "golden".into(),
+        ..ExportOptions::default()
     };
     let r = export_run(&run, &opts).unwrap_or_else(|e| panic!("{}: {e}", run.display()));
     assert!(r.calib_observations >= 1000);
@@ -83,7 +96,7 @@ fn stored_checkpoint_exports_bit_for_bit() {
     );
     assert!(
         r.check.agreement >= 0.99,
-        "float-vs-int8 agreement {:.4} < 0.99",
+        "float-vs-integer agreement {:.4} < 0.99",
         r.check.agreement
     );
     check_golden("trained-tiny-rel-0.5", &r.bytes);
@@ -124,6 +137,72 @@ fn golden_file_uses_every_op_kind_and_the_papers_observation() {
     assert_eq!(f.header.provenance.label, "rel-0.5");
 }
 
+/// The largest `|code|` int16 tensor `t` can hold: its producer's clamp or table (the
+/// history holds the latent's codes); the whole type where nothing bounds it.
+fn max_code(f: &model_format::PolicyFile, t: u16) -> i64 {
+    use model_format::Op;
+    let io = f.header.io;
+    let t = if t == io.history { io.latent } else { t };
+    for op in f.ops() {
+        if model_format::op_io(op).output != t {
+            continue;
+        }
+        return match op {
+            Op::Conv2d { act, .. }
+            | Op::DepthwiseConv2d { act, .. }
+            | Op::FullyConnected { act, .. }
+            | Op::Conv1d { act, .. }
+            | Op::Add { act, .. } => (act.min as i64).abs().max((act.max as i64).abs()),
+            Op::Lut { table, .. } => table
+                .chunks_exact(2)
+                .map(|b| (i16::from_le_bytes([b[0], b[1]]) as i64).abs())
+                .max()
+                .unwrap_or(32768),
+            _ => 32768,
+        };
+    }
+    32768
+}
+
+/// Every weighted op reading an int16 tensor: `|bias| + max|code| * Σ|w| < 2^31` for every
+/// channel (the runtime's i32 accumulators cannot wrap); returns how many inputs the exporter
+/// had to give fewer codes (a clamp below 32767) for it.
+fn assert_no_accumulator_overflow(f: &model_format::PolicyFile) -> usize {
+    use model_format::{DType, Op};
+    let mut narrowed = 0;
+    for op in f.ops() {
+        let (input, params, depthwise) = match op {
+            Op::Conv2d { input, params, .. }
+            | Op::FullyConnected { input, params, .. }
+            | Op::Conv1d { input, params, .. } => (*input, params, false),
+            Op::DepthwiseConv2d { input, params, .. } => (*input, params, true),
+            _ => continue,
+        };
+        if f.tensors()[input as usize].dtype != DType::I16 {
+            continue;
+        }
+        let bound = max_code(f, input);
+        narrowed += (bound < 32767) as usize;
+        let c = params.requant.bias.len() / 4;
+        let per = params.weights.len() / c;
+        for ch in 0..c {
+            let w = |i: usize| {
+                let at = if depthwise { i * c + ch } else { ch * per + i };
+                (params.weights[at] as i8 as i64).abs()
+            };
+            let sum: i64 = (0..per).map(w).sum();
+            let bias = model_format::le_i32(params.requant.bias, ch) as i64;
+            let acc = bias.abs() + bound * sum;
+            assert!(
+                acc < 1 << 31,
+                "{}: channel {ch} could reach {acc}",
+                model_format::op_name(op)
+            );
+        }
+    }
+    narrowed
+}
+
 #[test]
 fn paper_preset_file_meets_size_and_arena_targets() {
     use runtime::actions::ActionConfig;
@@ -147,4 +226,22 @@ fn paper_preset_file_meets_size_and_arena_targets() {
         "arena {} bytes > 64 KiB",
         f.header.arena_bytes
     );
+    // int16 activations by default; the paper's 1,280-input latent layer would overflow at
+    // the full int16 range with these weights, so its input must have been narrowed.
+    assert_eq!(
+        f.tensors()[f.header.io.latent as usize].dtype,
+        model_format::DType::I16
+    );
+    assert!(assert_no_accumulator_overflow(&f) > 0);
+}
+
+#[test]
+fn golden_int16_files_cannot_overflow_an_accumulator() {
+    for bytes in [
+        trainer::golden::golden_policy().unwrap(),
+        std::fs::read(fixtures().join("golden/trained-tiny-rel-0.5.rpol")).unwrap(),
+    ] {
+        let f = model_format::PolicyFile::parse(&bytes).unwrap();
+        assert_no_accumulator_overflow(&f);
+    }
 }

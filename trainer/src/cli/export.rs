@@ -1,18 +1,20 @@
 //! `reins export RUN --out FILE`: fold BN, calibrate on deterministic rollouts of the trained
-//! policy, quantize, write the policy file, and check float-vs-int8 agreement on held-out steps.
+//! policy, quantize, write the policy file, and check float-vs-integer agreement on held-out steps.
 
 use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use trainer::checkpoint::write_atomic;
 use trainer::export::from_run::{export_run, ExportOptions};
+use trainer::export::{QuantOptions, Rounding};
 
-/// Quantize a trained run (its newest checkpoint) into an int8 policy file. Calibrates
+/// Quantize a trained run (its newest checkpoint) into an integer policy file: int8 weights,
+/// int16 activations by default (--activations int8 for half the arena). Calibrates
 /// activation ranges on >= --calib-steps observations from deterministic rollouts on B1..B4,
-/// then runs the int8 runtime beside the float network on held-out episodes and prints how
-/// often the most probable valid action matches (the target is >= 99 %) and the mean logit
-/// error. Exits 2 when agreement is below 99 % (the file is still written; 1 means an error
-/// and no file).
+/// then runs the integer runtime beside the float network on held-out episodes and prints
+/// how often the most probable valid action matches (the target is >= 99 %) and the mean
+/// logit error. Exits 2 when agreement is below 99 % (the file is still written; 1 means an
+/// error and no file).
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The run folder written by `reins train --out`.
@@ -29,6 +31,26 @@ pub struct Args {
     /// Longest episode used for calibration or agreement.
     #[arg(long, default_value_t = 400)]
     pub max_episode_steps: usize,
+    /// Activation type: int16 (int8 weights, the 16x8 scheme; keeps the float policy's
+    /// choices) or int8 (half the arena, ~5 % of choices differ on a trained policy).
+    #[arg(long, value_enum, default_value_t = Activations::Int16)]
+    pub activations: Activations,
+    /// Weight rounding onto the per-channel int8 grid: gptq (calibration-aware, a few seconds
+    /// more) or nearest (plain rounding, for comparison).
+    #[arg(long, value_enum, default_value_t = WeightRounding::Gptq)]
+    pub rounding: WeightRounding,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WeightRounding {
+    Gptq,
+    Nearest,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Activations {
+    Int8,
+    Int16,
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
@@ -37,17 +59,31 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         holdout_steps: a.holdout_steps,
         max_episode_steps: a.max_episode_steps,
         revision: std::env::var("REINS_REVISION").unwrap_or_else(|_| "unknown".into()),
+        quant: QuantOptions {
+            activations: match a.activations {
+                Activations::Int8 => model_format::DType::I8,
+                Activations::Int16 => model_format::DType::I16,
+            },
+            rounding: match a.rounding {
+                WeightRounding::Gptq => Rounding::Gptq,
+                WeightRounding::Nearest => Rounding::Nearest,
+            },
+        },
     };
     let r = export_run(&a.run, &opts).with_context(|| format!("exporting {}", a.run.display()))?;
     write_atomic(&a.out, &r.bytes).with_context(|| a.out.display().to_string())?;
     println!(
-        "{}: {} bytes, calibrated on {} observations ({} episodes)\n\
-         float-vs-int8 on {} held-out steps: action agreement {:.2}%, \
+        "{}: {} bytes, {} activations, calibrated on {} observations ({} episodes)\n\
+         float-vs-integer on {} held-out steps: action agreement {:.2}%, \
          mean logit error {:.4} (max {:.4}; mean |logit| {:.3})\n\
          on the {:.1}% of steps with a clear float choice (best leads by >= {} nats): \
          agreement {:.2}%",
         a.out.display(),
         r.bytes.len(),
+        match a.activations {
+            Activations::Int8 => "int8",
+            Activations::Int16 => "int16",
+        },
         r.calib_observations,
         r.calib_episodes,
         r.check.holdout_observations,
@@ -65,7 +101,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         eprintln!(
             "agreement {:.2}% is below the 99% target (exit code 2; the file is written and \
              runs). The misses are steps where the float policy's two best actions differ by \
-             less than the int8 logit error; `cargo run --release -p trainer --example \
+             less than the logit error (with --activations int8, try int16); `cargo run --release -p trainer --example \
              quant_sensitivity -- RUN` shows the margins and which tensors flip them",
             r.check.agreement * 100.0
         );

@@ -118,6 +118,8 @@ fn one_run(a: &Args, c: ActionConfig, seed: u64, encoder: &Path) -> anyhow::Resu
             calib_steps: 1200,
             holdout_steps: 600,
             max_episode_steps: 400,
+            activations: super::export::Activations::Int16,
+            rounding: super::export::WeightRounding::Gptq,
         })?;
     }
     let eval_json = dir.join("eval").join("eval.json");

@@ -277,6 +277,7 @@ impl FloatNet {
             c: c as usize,
             v: frame.iter().map(|b| *b as f32 / 255.0).collect(),
         };
+        probe("frame", &mut x.v);
         x = self.stem.forward(&x, Act::Relu);
         probe("stem", &mut x.v);
         for (i, blk) in self.blocks.iter().enumerate() {
@@ -332,6 +333,7 @@ impl FloatNet {
             c: self.arch.latent as usize,
             v: latents.concat(),
         };
+        probe("history", &mut x.v);
         for (i, conv) in self.temporal.iter().enumerate() {
             x = conv.forward(&x, Act::Relu);
             probe(&format!("t{i}"), &mut x.v);

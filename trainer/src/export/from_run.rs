@@ -1,8 +1,8 @@
 //! Exporting a trained run: load its newest checkpoint, calibrate on deterministic rollouts
-//! of the float policy on the training routes, quantize, and measure how closely the int8
+//! of the float policy on the training routes, quantize, and measure how closely the integer
 //! runtime follows the float network on held-out episodes.
 //!
-//! Everything after loading the weights runs on the plain-Rust float reference and the int8
+//! Everything after loading the weights runs on the plain-Rust float reference and the integer
 //! runtime, both sequential, so the same checkpoint gives the same file on any machine, with
 //! any SIMD support and any thread count (the golden test `trainer/tests/golden.rs` pins it).
 
@@ -12,7 +12,7 @@ use burn::module::Module;
 use runtime::actions::ActionConfig;
 
 use super::float_net::FloatNet;
-use super::{export_policy, CalibEpisode, ExportError, ProvenanceInfo};
+use super::{export_policy_with, CalibEpisode, ExportError, ProvenanceInfo};
 use crate::calib::{argmax_valid, push_latent, run_episode};
 use crate::checkpoint::{latest, read_json, CheckpointError};
 use crate::envs::DrivingEnv;
@@ -27,7 +27,8 @@ pub const MIN_CALIB_STEPS: usize = 1000;
 pub const CALIB_SEED: u64 = 10_000;
 pub const HOLDOUT_SEED: u64 = 20_000;
 /// A float top-2 logit gap (nats) above which a step counts as a clear choice: a few times the
-/// int8 logit error of a typical export, so what int8 changes below it are near-ties.
+/// int8-activation logit error of a typical export, so what rounding changes below it are
+/// near-ties.
 pub const CLEAR_MARGIN: f32 = 0.25;
 
 #[derive(Clone, Debug)]
@@ -37,6 +38,8 @@ pub struct ExportOptions {
     pub max_episode_steps: usize,
     /// Written into the file's provenance.
     pub revision: String,
+    /// Activation type and weight rounding (int16 and GPTQ by default).
+    pub quant: super::QuantOptions,
 }
 
 impl Default for ExportOptions {
@@ -46,6 +49,7 @@ impl Default for ExportOptions {
             holdout_steps: 600,
             max_episode_steps: 400,
             revision: "unknown".into(),
+            quant: super::QuantOptions::default(),
         }
     }
 }
@@ -59,17 +63,17 @@ pub struct ExportReport {
     pub check: Agreement,
 }
 
-/// How closely the int8 runtime follows the float network on held-out episodes.
+/// How closely the integer runtime follows the float network on held-out episodes.
 #[derive(Clone, Copy, Debug)]
 pub struct Agreement {
-    /// Share of held-out steps where the int8 and float most probable valid actions match.
+    /// Share of held-out steps where the integer and float most probable valid actions match.
     pub agreement: f64,
     /// The same over the steps where the float policy's best valid action leads the second
     /// by at least [`CLEAR_MARGIN`] (a clear choice; NaN if none was), and their share.
     pub agreement_clear: f64,
     pub clear_share: f64,
     pub holdout_observations: usize,
-    /// Mean and largest |float logit - dequantized int8 logit| over held-out steps and all
+    /// Mean and largest |float logit - dequantized integer logit| over held-out steps and all
     /// actions, in logit units (nats).
     pub mean_logit_error: f64,
     pub max_logit_error: f64,
@@ -185,7 +189,7 @@ pub fn export_run(run: &Path, o: &ExportOptions) -> Result<ExportReport, ExportR
         source_revision: o.revision.clone(),
         note: format!("config={} preset={}", spec.config, spec.arch.preset),
     };
-    let bytes = export_policy(&net, config, &calib, &prov)?;
+    let bytes = export_policy_with(&net, config, &calib, &prov, o.quant)?;
     let check = agreement(&bytes, &net, config, &held)?;
     Ok(ExportReport {
         bytes,
@@ -195,7 +199,7 @@ pub fn export_run(run: &Path, o: &ExportOptions) -> Result<ExportReport, ExportR
     })
 }
 
-/// Runs the int8 runtime beside the float network on `held`, with the float path's steering
+/// Runs the integer runtime beside the float network on `held`, with the float path's steering
 /// state given to both so they choose under the same mask.
 pub fn agreement(
     bytes: &[u8],

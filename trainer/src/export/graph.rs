@@ -1,15 +1,24 @@
-//! Lowers a calibrated [`FloatNet`] to the int8 op graph of a policy file.
+//! Lowers a calibrated [`FloatNet`] to the integer op graph of a policy file.
 //!
 //! Tensor quantization comes from calibrated ranges (see `calibrate`); weights are quantized
 //! per output channel. The five per-scalar MLPs become two block-diagonal fully connected
 //! layers (exactly the same function; the zero blocks quantize to zero).
+//!
+//! Activations are int8 (asymmetric) or int16 (symmetric, TFLite's 16x8 scheme), one type
+//! for every tensor but the frame (always int8: it is a u8 image). With int16 the runtime's
+//! i32 accumulators could overflow (a code is up to 2^15, a weight up to 2^7), so the
+//! exporter proves they cannot: for every weighted op and channel,
+//! `|bias| + max|input code| * Σ|w|` must stay below 2^31. Where it would not, the input
+//! tensor gets fewer codes (`[-qmax, qmax]`, its producer clamping there) and the graph is
+//! lowered again; see [`lower`].
 
 use std::collections::BTreeMap;
 
 use model_format::{Clamp, DType, Op, Requant, Tensor, TensorId, Weights, MAX_CONCAT};
 
 use super::float_net::{Conv, Dense, FloatNet};
-use super::quant::{lut, quantize_multiplier, quantize_weights, requant_blobs, QParams};
+use super::gptq::Rounded;
+use super::quant::{lut, lut16, quantize_multiplier, quantize_weights, requant_blobs, QParams};
 
 /// Calibrated ranges by probe name (min, max).
 pub type Ranges = BTreeMap<String, (f32, f32)>;
@@ -19,6 +28,15 @@ pub const SCALAR_Q: QParams = QParams {
     scale: 1.0 / 127.0,
     zero_point: 0,
 };
+/// The same for int16 scalars.
+pub const SCALAR_Q16: QParams = QParams {
+    scale: 1.0 / 32767.0,
+    zero_point: 0,
+};
+/// The largest int16 code magnitude a tensor uses by default.
+pub const QMAX16: i32 = 32767;
+/// The accumulator bound every weighted op must stay under (a little below 2^31).
+const ACC_LIMIT: f64 = 2_147_000_000.0;
 
 /// An op whose blobs are owned, before it is borrowed into a [`model_format::Op`].
 pub enum OwnedOp {
@@ -135,6 +153,17 @@ pub struct Graph {
     pub q: Vec<QParams>,
     pub ops: Vec<OwnedOp>,
     ranges: Ranges,
+    /// The activation type.
+    act: DType,
+    /// int16 code range by tensor name, where an accumulator needed headroom (else
+    /// [`QMAX16`]).
+    qmax: BTreeMap<String, i32>,
+    /// Per tensor: the calibrated name it was quantized from, and the largest
+    /// `|code - zero point|` it can hold (from its producer's clamp or table).
+    names: Vec<Option<String>>,
+    bound: Vec<i64>,
+    /// Weights already rounded to the int8 grid (GPTQ), by layer key; others round to nearest.
+    rounded: Rounded,
 }
 
 /// Where the runtime feeds and reads (ids into `Graph::tensors`).
@@ -148,17 +177,47 @@ pub struct GraphIo {
     pub encoder_ops: u16,
 }
 
-fn relu_clamp(q: QParams) -> Clamp {
-    Clamp {
-        min: q.zero_point.clamp(-128, 127) as i8,
-        max: 127,
-    }
-}
-
 impl Graph {
+    fn qmax_of(&self, name: &str) -> i32 {
+        self.qmax.get(name).copied().unwrap_or(QMAX16)
+    }
+
     fn range(&self, name: &str) -> QParams {
         let (lo, hi) = self.ranges.get(name).copied().unwrap_or((0.0, 1.0));
-        QParams::from_range(lo, hi)
+        match self.act {
+            DType::I16 => QParams::symmetric16(lo, hi, self.qmax_of(name)),
+            _ => QParams::from_range(lo, hi),
+        }
+    }
+
+    /// The fused activation of an output tensor named `name` (ReLU or none), within its
+    /// codes: int16 ones stay within `[-qmax, qmax]`.
+    fn clamp(&self, q: QParams, name: &str, relu: bool) -> Clamp {
+        let (lo, hi) = match self.act {
+            DType::I16 => {
+                let m = self.qmax_of(name);
+                (-m, m)
+            }
+            _ => (-128, 127),
+        };
+        let lo = if relu { q.zero_point.clamp(lo, hi) } else { lo };
+        Clamp {
+            min: lo as i16,
+            max: hi as i16,
+        }
+    }
+
+    /// A new activation tensor quantized from the range `name` (the graph's type).
+    fn act_tensor(&mut self, dims: &[usize], q: QParams, name: &str) -> TensorId {
+        let t = self.tensor(dims, self.act, q);
+        self.names[t as usize] = Some(name.to_string());
+        t
+    }
+
+    /// Records that the op just added writes `t` clamped to `c`.
+    fn clamped(&mut self, t: TensorId, c: Clamp) {
+        let zp = self.q[t as usize].zero_point as i64;
+        self.bound[t as usize] = (c.min as i64 - zp).abs().max((c.max as i64 - zp).abs());
     }
 
     fn tensor(&mut self, dims: &[usize], dtype: DType, q: QParams) -> TensorId {
@@ -175,6 +234,11 @@ impl Graph {
             offset: 0,
         });
         self.q.push(q);
+        self.names.push(None);
+        // Until a producer says less: any code of the type, less the zero point.
+        let (lo, hi) = dtype.range();
+        let zp = q.zero_point as i64;
+        self.bound.push((lo - zp).abs().max((hi - zp).abs()));
         (self.tensors.len() - 1) as TensorId
     }
 
@@ -196,9 +260,11 @@ impl Graph {
             vec![o(d[0]), o(d[1]), c.cout]
         };
         let qo = self.range(name);
-        let out = self.tensor(&out_dims, DType::I8, qo);
-        let (w, sw) = quantize_weights(&c.w, c.cout, c.depthwise);
+        let out = self.act_tensor(&out_dims, qo, name);
+        let (w, sw) = self.weights(name, &c.w, c.cout, c.depthwise);
         let (b, m, s) = requant_blobs(&c.b, self.q[input as usize].scale, &sw, qo.scale);
+        let act = self.clamp(qo, name, relu);
+        self.clamped(out, act);
         self.ops.push(OwnedOp::Conv {
             depthwise: c.depthwise,
             one_d,
@@ -207,21 +273,33 @@ impl Graph {
             kernel: c.k as u8,
             stride: c.stride as u8,
             pad: c.pad as u8,
-            act: if relu { relu_clamp(qo) } else { Clamp::NONE },
+            act,
             blobs: [w, b, m, s],
         });
         out
     }
 
-    /// A fully connected layer; `name == None` makes an int32 output (logits, value).
-    fn fc(&mut self, d: &Dense, input: TensorId, name: Option<&str>, relu: bool) -> TensorId {
-        let (w, sw) = quantize_weights(&d.w, d.out, false);
+    /// The int8 weights and per-channel scales of layer `key`: GPTQ's where given, else
+    /// nearest rounding.
+    fn weights(&self, key: &str, w: &[f32], cout: usize, depthwise: bool) -> (Vec<u8>, Vec<f32>) {
+        match self.rounded.get(key) {
+            Some((b, s)) if b.len() == w.len() && s.len() == cout => (b.clone(), s.clone()),
+            _ => quantize_weights(w, cout, depthwise),
+        }
+    }
+
+    /// A fully connected layer keyed `key`; with `int32` its output is int32 (logits, value),
+    /// else an activation with `key`'s calibrated range.
+    fn fc(&mut self, d: &Dense, input: TensorId, key: &str, int32: bool, relu: bool) -> TensorId {
+        let (w, sw) = self.weights(key, &d.w, d.out, false);
         let s_in = self.q[input as usize].scale;
-        let (out, qo, act) = match name {
+        let (out, qo, act) = match (!int32).then_some(key) {
             Some(n) => {
                 let qo = self.range(n);
-                let t = self.tensor(&[d.out], DType::I8, qo);
-                (t, qo, if relu { relu_clamp(qo) } else { Clamp::NONE })
+                let t = self.act_tensor(&[d.out], qo, n);
+                let act = self.clamp(qo, n, relu);
+                self.clamped(t, act);
+                (t, qo, act)
             }
             None => {
                 // One unit = the coarsest channel's accumulator step: every multiplier <= 1.
@@ -247,10 +325,24 @@ impl Graph {
         let qi = self.q[input as usize];
         let qo = self.range(name);
         let dims = self.dims(input);
-        let out = self.tensor(&dims, DType::I8, qo);
-        let table = lut(qi, qo, |x| {
-            super::float_net::act(super::float_net::Act::HSwish, x)
-        });
+        let out = self.act_tensor(&dims, qo, name);
+        let f = |x| super::float_net::act(super::float_net::Act::HSwish, x);
+        let table = if self.act == DType::I16 {
+            // Samples within [-qmax, qmax], so every interpolated code is too.
+            let m = self.qmax_of(name);
+            let t = lut16(qi, qo, f);
+            let t: Vec<u8> = t
+                .chunks_exact(2)
+                .flat_map(|b| {
+                    let v = i16::from_le_bytes([b[0], b[1]]) as i32;
+                    (v.clamp(-m, m) as i16).to_le_bytes()
+                })
+                .collect();
+            self.bound[out as usize] = m as i64;
+            t
+        } else {
+            lut(qi, qo, f)
+        };
         self.ops.push(OwnedOp::Lut {
             input,
             output: out,
@@ -262,9 +354,11 @@ impl Graph {
     fn add(&mut self, a: TensorId, b: TensorId, name: &str) -> TensorId {
         let (qa, qb, qo) = (self.q[a as usize], self.q[b as usize], self.range(name));
         let dims = self.dims(a);
-        let out = self.tensor(&dims, DType::I8, qo);
-        // TFLite's int8 ADD parameters.
-        let left_shift = 20u8;
+        let out = self.act_tensor(&dims, qo, name);
+        // TFLite's ADD parameters (int8: left shift 20; int16: 15).
+        let left_shift = if self.act == DType::I16 { 15u8 } else { 20 };
+        let act = self.clamp(qo, name, false);
+        self.clamped(out, act);
         let twice_max = 2.0 * (qa.scale.max(qb.scale) as f64);
         let (am, ash) = quantize_multiplier(qa.scale as f64 / twice_max);
         let (bm, bsh) = quantize_multiplier(qb.scale as f64 / twice_max);
@@ -281,14 +375,57 @@ impl Graph {
             b_shift: bsh,
             out_multiplier: om,
             out_shift: osh,
-            act: Clamp::NONE,
+            act,
         }));
+        out
+    }
+
+    /// Weighted ops whose i32 accumulator could overflow, as the name of their input
+    /// tensor and the factor its code range must shrink by (< 1). Empty for int8 graphs.
+    fn overflow_risks(&self) -> Vec<(String, f64)> {
+        let mut out = Vec::new();
+        for op in &self.ops {
+            let (input, blobs, depthwise) = match op {
+                OwnedOp::Conv {
+                    input,
+                    blobs,
+                    depthwise,
+                    ..
+                } => (*input, blobs, *depthwise),
+                OwnedOp::Fc { input, blobs, .. } => (*input, blobs, false),
+                _ => continue,
+            };
+            if self.tensors[input as usize].dtype != DType::I16 {
+                continue;
+            }
+            let channels = blobs[1].len() / 4;
+            let per = blobs[0].len() / channels.max(1);
+            let mut worst = 0f64;
+            for c in 0..channels {
+                let at = |i: usize| {
+                    if depthwise {
+                        i * channels + c
+                    } else {
+                        c * per + i
+                    }
+                };
+                let sum_w: i64 = (0..per).map(|i| (blobs[0][at(i)] as i8 as i64).abs()).sum();
+                let bias = i32::from_le_bytes(blobs[1][4 * c..4 * c + 4].try_into().unwrap());
+                let acc = (bias as i64).abs() as f64 + (self.bound[input as usize] * sum_w) as f64;
+                worst = worst.max(acc);
+            }
+            if worst >= ACC_LIMIT {
+                if let Some(n) = &self.names[input as usize] {
+                    out.push((n.clone(), ACC_LIMIT / worst));
+                }
+            }
+        }
         out
     }
 }
 
 /// Block-diagonal form of the five scalar MLP layers: `parts[k]` maps group `k` of the input.
-fn block_diag(parts: &[Dense]) -> Dense {
+pub fn block_diag(parts: &[Dense]) -> Dense {
     let (inp, out) = (
         parts.iter().map(|p| p.inp).sum(),
         parts.iter().map(|p| p.out).sum(),
@@ -308,13 +445,46 @@ fn block_diag(parts: &[Dense]) -> Dense {
     Dense { out, inp, w, b }
 }
 
-/// Lowers `net` with calibrated `ranges` to tensors and ops.
-pub fn lower(net: &FloatNet, ranges: Ranges) -> (Graph, GraphIo) {
+/// Lowers `net` with calibrated `ranges` to tensors and ops with `act` activations (int8 or
+/// int16). For int16, lowers again with less code range for each tensor that could overflow
+/// a consumer's accumulator, until none can (a few rounds at most: each shrinks the tensor
+/// past what its worst consumer needs).
+///
+/// `rounded` holds weights already on the int8 grid (GPTQ, [`super::gptq`]); layers not in
+/// it round to nearest.
+pub fn lower(net: &FloatNet, ranges: Ranges, act: DType, rounded: &Rounded) -> (Graph, GraphIo) {
+    let mut qmax = BTreeMap::new();
+    for _ in 0..16 {
+        let (g, io) = lower_once(net, ranges.clone(), act, qmax.clone(), rounded);
+        let risks = g.overflow_risks();
+        if risks.is_empty() {
+            return (g, io);
+        }
+        for (name, factor) in risks {
+            let m = qmax.entry(name).or_insert(QMAX16);
+            *m = ((*m as f64 * factor * 0.98) as i32).clamp(1, QMAX16);
+        }
+    }
+    lower_once(net, ranges, act, qmax, rounded)
+}
+
+fn lower_once(
+    net: &FloatNet,
+    ranges: Ranges,
+    act: DType,
+    qmax: BTreeMap<String, i32>,
+    rounded: &Rounded,
+) -> (Graph, GraphIo) {
     let mut g = Graph {
         tensors: Vec::new(),
         q: Vec::new(),
         ops: Vec::new(),
         ranges,
+        act,
+        qmax,
+        names: Vec::new(),
+        bound: Vec::new(),
+        rounded: rounded.clone(),
     };
     let [h, w, c] = net.arch.frame.map(|d| d as usize);
     let frame = g.tensor(
@@ -345,20 +515,22 @@ pub fn lower(net: &FloatNet, ranges: Ranges) -> (Graph, GraphIo) {
             x = g.add(x, input, &format!("b{i}.add"));
         }
     }
-    let latent = g.fc(&net.latent, x, Some("latent"), true);
+    let latent = g.fc(&net.latent, x, "latent", false, true);
     let encoder_ops = g.ops.len() as u16;
     let ql = g.q[latent as usize];
-    let history = g.tensor(
+    let history = g.act_tensor(
         &[net.arch.stack as usize, net.arch.latent as usize],
-        DType::I8,
         ql,
+        "latent",
     );
+    // The history holds copies of the latent's codes.
+    g.bound[history as usize] = g.bound[latent as usize];
     let mut t = history;
     for (i, conv) in net.temporal.iter().enumerate() {
         t = g.conv(conv, t, &format!("t{i}"), true, true);
     }
     let qp = g.range("pool");
-    let pool = g.tensor(&[net.arch.temporal_out() as usize], DType::I8, qp);
+    let pool = g.act_tensor(&[net.arch.temporal_out() as usize], qp, "pool");
     let steps = g.dims(t)[0];
     let (pm, ps) =
         quantize_multiplier(g.q[t as usize].scale as f64 / (qp.scale as f64 * steps as f64));
@@ -368,17 +540,22 @@ pub fn lower(net: &FloatNet, ranges: Ranges) -> (Graph, GraphIo) {
         multiplier: pm,
         shift: ps,
     }));
-    let scalars = g.tensor(&[5], DType::I8, SCALAR_Q);
+    let scalars = if act == DType::I16 {
+        g.tensor(&[5], DType::I16, SCALAR_Q16)
+    } else {
+        g.tensor(&[5], DType::I8, SCALAR_Q)
+    };
     let sh = g.fc(
         &block_diag(&net.scalar_hidden),
         scalars,
-        Some("scalar_hidden"),
+        "scalar_hidden",
+        false,
         true,
     );
-    let so = g.fc(&block_diag(&net.scalar_out), sh, Some("scalar_out"), true);
-    let sf = g.fc(&net.scalar_fusion, so, Some("scalar_fusion"), true);
+    let so = g.fc(&block_diag(&net.scalar_out), sh, "scalar_out", false, true);
+    let sf = g.fc(&net.scalar_fusion, so, "scalar_fusion", false, true);
     let qc = g.range("concat");
-    let cat = g.tensor(&[net.fusion.inp], DType::I8, qc);
+    let cat = g.act_tensor(&[net.fusion.inp], qc, "concat");
     let mut inputs = [0; MAX_CONCAT];
     let mut multipliers = [0; MAX_CONCAT];
     let mut shifts = [0; MAX_CONCAT];
@@ -395,17 +572,17 @@ pub fn lower(net: &FloatNet, ranges: Ranges) -> (Graph, GraphIo) {
         multipliers,
         shifts,
     }));
-    let feat = g.fc(&net.fusion, cat, Some("features"), true);
+    let feat = g.fc(&net.fusion, cat, "features", false, true);
     let mut p = feat;
     for (i, l) in net.pi.iter().enumerate() {
-        p = g.fc(l, p, Some(&format!("pi{i}")), true);
+        p = g.fc(l, p, &format!("pi{i}"), false, true);
     }
-    let logits = g.fc(&net.pi_out, p, None, false);
+    let logits = g.fc(&net.pi_out, p, "logits", true, false);
     let mut v = feat;
     for (i, l) in net.vf.iter().enumerate() {
-        v = g.fc(l, v, Some(&format!("vf{i}")), true);
+        v = g.fc(l, v, &format!("vf{i}"), false, true);
     }
-    let value = g.fc(&net.vf_out, v, None, false);
+    let value = g.fc(&net.vf_out, v, "value", true, false);
     let io = GraphIo {
         frame,
         latent,

@@ -1,18 +1,22 @@
 //! Float network -> calibrated, quantized, validated policy file.
 //!
 //! [`export_policy`] runs the float reference ([`float_net::FloatNet`]) over calibration
-//! episodes to find every tensor's range, lowers it to int8 ops ([`graph::lower`]), and writes
+//! episodes to find every tensor's range, rounds the weights to int8 ([`gptq`]), lowers it to
+//! integer ops ([`graph::lower`]), and writes
 //! the file through `model_format::build` (which plans the arena and validates the result).
 
 pub mod float_net;
 pub mod from_run;
+pub mod gptq;
 pub mod graph;
 pub mod quant;
 pub mod ranges;
 
 use std::collections::BTreeMap;
 
-use model_format::{ActionSpaceSpec, FormatError, Header, IoSpec, ObservationSpec, Provenance};
+use model_format::{
+    ActionSpaceSpec, DType, FormatError, Header, IoSpec, ObservationSpec, Provenance,
+};
 use runtime::actions::ActionConfig;
 
 use float_net::FloatNet;
@@ -47,6 +51,8 @@ pub enum ExportError {
         expected: usize,
         found: usize,
     },
+    #[error("activations must be int8 or int16, not {found}")]
+    ActivationType { found: &'static str },
     #[error("the quantized graph was refused by the policy file format: {0}")]
     Format(#[from] FormatError),
 }
@@ -114,13 +120,64 @@ pub fn calibrate_with(net: &FloatNet, episodes: &[CalibEpisode], method: RangeMe
     hists.into_iter().map(|(k, h)| (k, h.mse_range())).collect()
 }
 
-/// Calibrates, quantizes and writes the policy file for `config`.
+/// The activation type an export uses unless told otherwise: int16 (int8 weights), which
+/// keeps the trained policy's choices where int8 activations round near-ties away (issue 5,
+/// runs/rel-0.5: int8 activations agreed with the float network on 95 % of held-out steps,
+/// int16 on 99.5 %, both with GPTQ weights).
+pub const DEFAULT_ACTIVATIONS: DType = DType::I16;
+
+/// How the int8 weights are chosen on their per-channel grid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Rounding {
+    /// Each weight to its nearest code.
+    Nearest,
+    /// GPTQ with drift corrections ([`gptq`]): calibration statistics decide.
+    #[default]
+    Gptq,
+}
+
+/// The quantization choices of an export.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct QuantOptions {
+    /// `DType::I8` or `DType::I16`, for every tensor but the frame.
+    pub activations: DType,
+    pub rounding: Rounding,
+}
+
+impl Default for QuantOptions {
+    fn default() -> Self {
+        QuantOptions {
+            activations: DEFAULT_ACTIVATIONS,
+            rounding: Rounding::default(),
+        }
+    }
+}
+
+/// Calibrates, quantizes and writes the policy file for `config` with the default
+/// [`QuantOptions`].
 pub fn export_policy(
     net: &FloatNet,
     config: ActionConfig,
     episodes: &[CalibEpisode],
     provenance: &ProvenanceInfo,
 ) -> Result<Vec<u8>, ExportError> {
+    export_policy_with(net, config, episodes, provenance, QuantOptions::default())
+}
+
+/// [`export_policy`] with the quantization choices `q`.
+pub fn export_policy_with(
+    net: &FloatNet,
+    config: ActionConfig,
+    episodes: &[CalibEpisode],
+    provenance: &ProvenanceInfo,
+    q: QuantOptions,
+) -> Result<Vec<u8>, ExportError> {
+    let activations = q.activations;
+    if !activations.is_activation() {
+        return Err(ExportError::ActivationType {
+            found: activations.name(),
+        });
+    }
     if episodes.iter().all(|e| e.steps.is_empty()) {
         return Err(ExportError::NoCalibration);
     }
@@ -131,8 +188,19 @@ pub fn export_policy(
             found: net.pi_out.out,
         });
     }
-    let ranges = calibrate_with(net, episodes, RangeMethod::default());
-    let (mut g, io) = lower(net, ranges);
+    // MSE clipping trades outliers for a finer int8 step; with 65,535 int16 levels the
+    // step is already negligible, so int16 keeps every calibrated value unclipped.
+    let method = if activations == DType::I16 {
+        RangeMethod::MinMax
+    } else {
+        RangeMethod::default()
+    };
+    let ranges = calibrate_with(net, episodes, method);
+    let rounded = match q.rounding {
+        Rounding::Gptq => gptq::round_all(net, episodes, gptq::CORRECTED),
+        Rounding::Nearest => gptq::Rounded::new(),
+    };
+    let (mut g, io) = lower(net, ranges, activations, &rounded);
     let ops: Vec<_> = g.ops.iter().map(|o| o.as_op()).collect();
     let note = if provenance.note.is_empty() {
         net.arch.summary()

@@ -24,6 +24,20 @@ impl QParams {
         }
     }
 
+    /// Symmetric int16 quantization (zero point 0) of a calibrated range onto the codes
+    /// `[-qmax, qmax]` (`qmax` = 32767, or less to leave accumulators headroom).
+    pub fn symmetric16(min: f32, max: f32, qmax: i32) -> QParams {
+        let m = (min.abs().max(max.abs()) as f64).max(1e-3);
+        QParams {
+            scale: (m / qmax as f64) as f32,
+            zero_point: 0,
+        }
+    }
+    /// The code of `x` within `[lo, hi]` (int16: `[-32768, 32767]`).
+    pub fn quantize_to(&self, x: f32, lo: i32, hi: i32) -> i32 {
+        let q = (x as f64 / self.scale as f64).round() + self.zero_point as f64;
+        q.clamp(lo as f64, hi as f64) as i32
+    }
     pub fn quantize(&self, x: f32) -> i8 {
         let q = (x as f64 / self.scale as f64).round() + self.zero_point as f64;
         q.clamp(-128.0, 127.0) as i8
@@ -127,6 +141,17 @@ pub fn lut(inp: QParams, out: QParams, f: impl Fn(f32) -> f32) -> Vec<u8> {
         .collect()
 }
 
+/// The int16 table of `f` (`model_format::Op::Lut`): 513 samples at input codes
+/// `-32768 + 128 k`, little-endian; the runtime interpolates between them.
+pub fn lut16(inp: QParams, out: QParams, f: impl Fn(f32) -> f32) -> Vec<u8> {
+    (0..513)
+        .flat_map(|k| {
+            let x = inp.scale as f64 * (k as f64 * 128.0 - 32768.0);
+            (out.quantize_to(f(x as f32), -32768, 32767) as i16).to_le_bytes()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -150,6 +175,27 @@ mod tests {
         assert_eq!(q.quantize(0.0), -128);
         let q = QParams::from_range(-1.0, 3.0);
         assert_eq!(q.dequantize(q.quantize(0.0) as i32), 0.0);
+    }
+
+    #[test]
+    fn symmetric16_spans_the_larger_side() {
+        let q = QParams::symmetric16(-0.5, 2.0, 32767);
+        assert_eq!(q.zero_point, 0);
+        assert_eq!(q.quantize_to(2.0, -32768, 32767), 32767);
+        assert_eq!(q.quantize_to(-0.5, -32768, 32767), -8192);
+        assert_eq!(q.quantize_to(0.0, -32768, 32767), 0);
+    }
+
+    #[test]
+    fn lut16_is_exact_at_the_samples_of_a_line() {
+        let inp = QParams::symmetric16(-1.0, 1.0, 32767);
+        let t = lut16(inp, inp, |x| x);
+        assert_eq!(t.len(), model_format::LUT16_BYTES);
+        let at = |k: usize| i16::from_le_bytes([t[2 * k], t[2 * k + 1]]);
+        assert_eq!(at(256), 0);
+        assert_eq!(at(0), -32768);
+        assert_eq!(at(512), 32767); // the code 32768 clamps
+        assert_eq!(at(300), 44 * 128);
     }
 
     #[test]
