@@ -131,12 +131,14 @@ fn decisions_depend_only_on_the_last_four_frames_and_state() {
     assert_ne!(a[0].logits(), b[0].logits());
 }
 
+/// A test-graph builder: configuration and seed to file bytes.
+type Builder = fn(ActionConfig, u64) -> Vec<u8>;
+
 /// For int8 and int16 test graphs of every configuration: the reference and fast kernels
 /// decide alike, runs repeat, and an arena at an odd address changes nothing.
 #[test]
 fn reference_and_fast_kernels_agree_and_runs_are_deterministic() {
-    let graphs: [(&str, fn(ActionConfig, u64) -> Vec<u8>); 2] =
-        [("int8", testgraph::tiny), ("int16", testgraph::tiny_i16)];
+    let graphs: [(&str, Builder); 2] = [("int8", testgraph::tiny), ("int16", testgraph::tiny_i16)];
     for (kind, graph) in graphs {
         for (i, c) in ActionConfig::ALL.into_iter().enumerate() {
             let file = graph(c, 10 + i as u64);

@@ -1,5 +1,5 @@
 //! End to end (issue 6): train the `tiny` preset briefly with masked PPO on the simulator,
-//! export it to an int8 policy file, run that file in the fixed-rate loop with an MCAP log,
+//! export it to an integer policy file, run that file in the fixed-rate loop with an MCAP log,
 //! replay the log through a fresh runtime, and check that every decision matched.
 //!
 //! Everything goes through the trainer's library, the same functions `reins train`,

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 /// An inverted-residual (MobileNetV3-style) block: optional 1x1 expansion, 3x3 depthwise,
 /// linear 1x1 projection; a residual add when `stride == 1` and the channel count is kept.
 /// The expansion is skipped when `expand` equals the input channels (as in MobileNetV3).
-/// Squeeze-and-excite is left out: it needs a float-like gating op the int8 runtime lacks.
+/// Squeeze-and-excite is left out: it needs a float-like gating op the integer runtime lacks.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct BlockSpec {
     pub expand: u16,

@@ -1,5 +1,5 @@
 //! Deterministic rollouts of a trained policy (the most probable valid action, SPEC §4):
-//! the observation sequences export calibrates on and checks float-vs-int8 agreement with.
+//! the observation sequences export calibrates on and checks float-vs-integer agreement with.
 //!
 //! The rollouts run the plain-Rust float reference ([`FloatNet`]), not burn: its arithmetic
 //! is sequential scalar f32, so the episodes (and the calibrated file) do not depend on SIMD

@@ -20,7 +20,8 @@ enum Command {
     Pretrain(cli::pretrain::Args),
     /// Train a policy with masked PPO on one of the nine action spaces.
     Train(cli::train::Args),
-    /// Quantize a trained run into an int8 policy file and check float-vs-int8 agreement.
+    /// Quantize a trained run into an integer policy file (int8 weights, int16 activations)
+    /// and check float-vs-integer agreement.
     Export(cli::export::Args),
     /// Print a policy file's header, ops, arena, MACs, provenance and CRC.
     Inspect(cli::inspect::Args),
