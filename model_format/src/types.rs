@@ -234,7 +234,7 @@ pub enum Op<'a> {
         #[serde(borrow)]
         params: Weights<'a>,
     },
-    /// Elementwise `a + b` with rescaling (TFLite's int8 ADD: both inputs shifted left by
+    /// Elementwise `a + b` with rescaling (TFLite's ADD, int8 or int16: both inputs shifted left by
     /// `left_shift`, each rescaled to a common scale, summed, rescaled to the output).
     Add {
         a: TensorId,

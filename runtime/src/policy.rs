@@ -158,7 +158,8 @@ impl<'a> Policy<'a> {
 
     /// One control step: encode `frame`, push its latent into the history, quantize
     /// `scalars` (in `ScalarKind` order: throttle, speed, steer, lane offset, heading; see
-    /// [`crate::quant::quantize_f32`] for NaN and infinities), run the head, and choose the best valid
+    /// [`crate::quant::quantize_f32_to`] for NaN and infinities: they saturate at the scalars'
+    /// type, ±127 or ±32767), run the head, and choose the best valid
     /// action (ties to the lowest index). Updates the steering state.
     ///
     /// History: rows are oldest first. On the first step after `new` or `reset` every row

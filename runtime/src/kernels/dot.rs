@@ -1,5 +1,6 @@
 //! The inner products every weighted kernel spends its time in: a vector of widened,
-//! zero-point-corrected activations (`i16`, in `-255..=255`) against rows of int8 weights.
+//! zero-point-corrected activations (`i16`: int8 codes minus their zero point, within ±255, or
+//! int16 codes, zero point 0) against rows of int8 weights.
 //!
 //! One implementation per target, chosen at compile time (the runtime is `no_std`, so there
 //! is no run-time feature detection): on x86_64, SSE2 (the baseline) or AVX2 when the build
@@ -420,7 +421,7 @@ pub mod tr {
     /// `acc[j] += Σ_i p[i] * w[cb + j][i]` for the block of channels starting at `cb` (a
     /// multiple of [`CB`]), `p` of even length `2 * kp` (zero-padded), `wt` from
     /// [`transpose`] with `coutp` padded channels. Wrapping sums (each `pmaddwd` pair is
-    /// exact: `|x| <= 255`, `|w| <= 128`).
+    /// exact: `|x| <= 32768`, `|w| <= 128`, so a pair sums to at most 2^23).
     #[inline(always)]
     pub fn block(p: &[i16], wt: &[i16], coutp: usize, cb: usize, acc: &mut [i32; CB]) {
         let kp = p.len() / 2;

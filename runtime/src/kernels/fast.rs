@@ -17,7 +17,8 @@
 //! contiguous in `c`): groups of `DW_GROUP` channels with the taps innermost (Cortex-M4 DSP
 //! halfword multiplies, AVX2), or the whole channel block innermost (SSE2).
 //!
-//! ADD tabulates each input's rescaling (256 entries per input) once per call.
+//! int8 ADD tabulates each input's rescaling (256 entries per input) once per call; int16 ADD
+//! (65,536 codes) runs the reference formula.
 
 #[cfg(target_arch = "x86_64")]
 use super::dot::tr;

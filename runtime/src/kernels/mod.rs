@@ -216,7 +216,7 @@ fn taps(start: usize, pad: usize, k: usize, n: usize) -> (usize, usize) {
     (lo, hi.max(lo))
 }
 
-/// The parameters of TFLite's int8 ADD (see `model_format::Op::Add`).
+/// The parameters of TFLite's ADD, int8 or int16 (see `model_format::Op::Add`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct AddParams {
     pub a_zp: i32,

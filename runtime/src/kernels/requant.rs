@@ -225,7 +225,7 @@ fn lean4<B: Act>(
 /// - the arithmetic right shift by `r` is `((y ^ s) >>> r) ^ s` (`s` = the sign mask), the
 ///   logical shift a multiply-high by `2^(32 - r)`, and `r = 0` lanes keep `y`;
 /// - `saturating_add(zp)` and the clamp run in i16 after a saturating pack (any value beyond
-///   ±32767 clamps to the int8 bounds either way; an int16 output takes this path only with
+///   ±32767 clamps to the output's bounds either way; an int16 output takes this path only with
 ///   zero point 0, where saturating to ±32767 first is the same clamp).
 #[cfg(all(target_arch = "x86_64", not(target_feature = "avx2")))]
 #[inline(always)]
@@ -332,7 +332,7 @@ fn lean8<B: Act>(
 ///   `>> 31`; the low 32 bits are the same for a logical or an arithmetic shift;
 /// - the rounding shift: `vpsravd`, remainder against `(mask >> 1) + (y < 0)`;
 /// - `saturating_add(zp)` then the clamp: clamping to ±2^24 first is the same, since any
-///   value beyond that clamps to the int8 bounds either way.
+///   value beyond that clamps to the output's bounds (int8 or int16) either way.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 #[inline(always)]
 fn lean8<B: Act>(

@@ -9,8 +9,10 @@
 //! how those inputs co-vary on calibration data (`H = Σ x xᵀ`), which minimises the channel's
 //! output error `‖(W - Ŵ) X‖` far better than nearest rounding.
 //!
-//! The grid is unchanged: per-channel symmetric int8 with scale `max|w| / 127`, exactly what
-//! the runtime and the file expect; only which of the 255 codes each weight takes changes.
+//! The grid is the usual one: per-channel symmetric int8 with scale `max|w| / 127` of the
+//! weights being rounded (for the few drift-corrected layers, of the corrected weights),
+//! exactly what the runtime and the file expect; GPTQ only changes which of the 255 codes
+//! each weight takes.
 //! Everything is sequential f64 code (nalgebra's Cholesky included), so the file does not
 //! depend on SIMD or threads.
 //!
@@ -184,7 +186,8 @@ pub fn layers(net: &FloatNet) -> Vec<Layer> {
 
 /// Per layer (per channel for a depthwise one), over every receptive field seen in
 /// calibration: `H = Σ x̂ x̂ᵀ` of the input as the rounded network computes it, and
-/// `D = Σ (x - x̂) x̂ᵀ`, how far that input is from the float network's (row-major `K x K`).
+/// `D = Σ (x - x̂) x̂ᵀ`, how far that input is from the float network's (row-major `K x K`;
+/// empty without a rounded network, meaning zero).
 pub struct Stats {
     h: Vec<Vec<Vec<f64>>>,
     d: Vec<Vec<Vec<f64>>>,
@@ -209,7 +212,13 @@ impl Stats {
                 })
                 .collect()
         };
-        let (mut h, mut d) = (zeros(), zeros());
+        // D is only needed beside a rounded network (it is zero otherwise).
+        let mut h = zeros();
+        let mut d = if rounded.is_some() {
+            zeros()
+        } else {
+            vec![Vec::new(); layers.len()]
+        };
         let mut by_input: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
         for (i, l) in layers.iter().enumerate() {
             by_input.entry(l.input.as_str()).or_default().push(i);
@@ -404,8 +413,12 @@ fn corrected(w: &[f64], d: &[f64], hinv: &DMatrix<f64>, k: usize) -> Vec<f64> {
 /// against one matrix's statistics; returns the int8 codes and the per-row scales.
 fn round_rows(rows: &[Vec<f64>], h: &[f64], d: &[f64], k: usize) -> Option<Vec<(Vec<i8>, f32)>> {
     let hm = damped(h, k)?;
-    let hinv = hm.clone().cholesky()?.inverse();
-    let rows: Vec<Vec<f64>> = rows.iter().map(|w| corrected(w, d, &hinv, k)).collect();
+    let rows: Vec<Vec<f64>> = if d.iter().all(|v| *v == 0.0) {
+        rows.to_vec()
+    } else {
+        let hinv = hm.clone().cholesky()?.inverse();
+        rows.iter().map(|w| corrected(w, d, &hinv, k)).collect()
+    };
     // Inputs in order of decreasing activity (GPTQ's "act order"): the weights that matter
     // most are rounded first, while the most inputs remain to absorb their error.
     let mut order: Vec<usize> = (0..k).collect();
@@ -436,13 +449,15 @@ pub fn round_layer(layer: &Layer, stats: &Stats, index: usize) -> (Vec<u8>, Vec<
     let (mut bytes, mut scales) = quantize_weights(&layer.weights, layer.cout, layer.depthwise());
     let k = layer.fan_in();
     let (hs, ds) = (&stats.h[index], &stats.d[index]);
+    // No drift statistics (the first pass): an empty D, which means zero.
+    let d_of = |m: usize| ds.get(m).map_or(&[][..], |v| v.as_slice());
     let w64 = |i: usize| layer.weights[i] as f64;
     if layer.depthwise() {
         // One channel per matrix: weights `[tap][C]`.
         let c = layer.cout;
         for ch in 0..c {
             let row: Vec<f64> = (0..k).map(|t| w64(t * c + ch)).collect();
-            if let Some(r) = round_rows(&[row], &hs[ch], &ds[ch], k) {
+            if let Some(r) = round_rows(&[row], &hs[ch], d_of(ch), k) {
                 let (q, s) = &r[0];
                 for (t, v) in q.iter().enumerate() {
                     bytes[t * c + ch] = *v as u8;
@@ -454,7 +469,7 @@ pub fn round_layer(layer: &Layer, stats: &Stats, index: usize) -> (Vec<u8>, Vec<
         let rows: Vec<Vec<f64>> = (0..layer.cout)
             .map(|co| (0..k).map(|i| w64(co * k + i)).collect())
             .collect();
-        if let Some(r) = round_rows(&rows, &hs[0], &ds[0], k) {
+        if let Some(r) = round_rows(&rows, &hs[0], d_of(0), k) {
             for (co, (q, s)) in r.into_iter().enumerate() {
                 for (b, v) in bytes[co * k..(co + 1) * k].iter_mut().zip(q) {
                     *b = v as u8;

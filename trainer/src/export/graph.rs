@@ -8,9 +8,11 @@
 //! for every tensor but the frame (always int8: it is a u8 image). With int16 the runtime's
 //! i32 accumulators could overflow (a code is up to 2^15, a weight up to 2^7), so the
 //! exporter proves they cannot: for every weighted op and channel,
-//! `|bias| + max|input code| * Σ|w|` must stay below 2^31. Where it would not, the input
-//! tensor gets fewer codes (`[-qmax, qmax]`, its producer clamping there) and the graph is
-//! lowered again; see [`lower`].
+//! `|bias| + max|input code| * Σ|w|` must stay below 2^31, where the largest code of a tensor
+//! comes from its producer's clamp or table (Concat and AvgPool: their inputs' bounds
+//! rescaled). Where it would not, the input tensor gets fewer codes (`[-qmax, qmax]`, its
+//! producer clamping there, or a coarser scale, which shrinks the bias codes) and the graph is
+//! lowered again; a graph that cannot be made safe is an error, never a file; see [`lower`].
 
 use std::collections::BTreeMap;
 
@@ -19,6 +21,7 @@ use model_format::{Clamp, DType, Op, Requant, Tensor, TensorId, Weights, MAX_CON
 use super::float_net::{Conv, Dense, FloatNet};
 use super::gptq::Rounded;
 use super::quant::{lut, lut16, quantize_multiplier, quantize_weights, requant_blobs, QParams};
+use super::ExportError;
 
 /// Calibrated ranges by probe name (min, max).
 pub type Ranges = BTreeMap<String, (f32, f32)>;
@@ -214,6 +217,22 @@ impl Graph {
         t
     }
 
+    /// Records the code bound of `t`, written by a rescaling op (Concat, AvgPool: a mean or
+    /// a copy of `inputs`, rescaled to `t`'s scale and rounded): each input's bound in `t`'s
+    /// codes, plus one for the rounding, within `t`'s type.
+    fn rescaled(&mut self, t: TensorId, inputs: &[TensorId]) {
+        let s_out = self.q[t as usize].scale as f64;
+        let from = inputs
+            .iter()
+            .map(|&i| {
+                let b = self.bound[i as usize] as f64 * self.q[i as usize].scale as f64 / s_out;
+                b.ceil() as i64 + 1
+            })
+            .max()
+            .unwrap_or(0);
+        self.bound[t as usize] = self.bound[t as usize].min(from);
+    }
+
     /// Records that the op just added writes `t` clamped to `c`.
     fn clamped(&mut self, t: TensorId, c: Clamp) {
         let zp = self.q[t as usize].zero_point as i64;
@@ -380,19 +399,24 @@ impl Graph {
         out
     }
 
-    /// Weighted ops whose i32 accumulator could overflow, as the name of their input
-    /// tensor and the factor its code range must shrink by (< 1). Empty for int8 graphs.
-    fn overflow_risks(&self) -> Vec<(String, f64)> {
+    /// Weighted ops whose i32 accumulator could overflow (empty for int8 graphs).
+    fn overflow_risks(&self) -> Vec<Risk> {
         let mut out = Vec::new();
         for op in &self.ops {
-            let (input, blobs, depthwise) = match op {
+            let (input, output, blobs, depthwise) = match op {
                 OwnedOp::Conv {
                     input,
+                    output,
                     blobs,
                     depthwise,
                     ..
-                } => (*input, blobs, *depthwise),
-                OwnedOp::Fc { input, blobs, .. } => (*input, blobs, false),
+                } => (*input, *output, blobs, *depthwise),
+                OwnedOp::Fc {
+                    input,
+                    output,
+                    blobs,
+                    ..
+                } => (*input, *output, blobs, false),
                 _ => continue,
             };
             if self.tensors[input as usize].dtype != DType::I16 {
@@ -415,13 +439,26 @@ impl Graph {
                 worst = worst.max(acc);
             }
             if worst >= ACC_LIMIT {
-                if let Some(n) = &self.names[input as usize] {
-                    out.push((n.clone(), ACC_LIMIT / worst));
-                }
+                out.push(Risk {
+                    layer: self.names[output as usize]
+                        .clone()
+                        .unwrap_or_else(|| format!("t{output} (int32 output)")),
+                    input: self.names[input as usize].clone(),
+                    factor: ACC_LIMIT / worst,
+                });
             }
         }
         out
     }
+}
+
+/// A weighted op whose accumulator could overflow: its output's name, its input's (the
+/// tensor to narrow; `None` if it has no calibrated range) and the factor its worst channel
+/// exceeds the limit by (< 1).
+struct Risk {
+    layer: String,
+    input: Option<String>,
+    factor: f64,
 }
 
 /// Block-diagonal form of the five scalar MLP layers: `parts[k]` maps group `k` of the input.
@@ -452,20 +489,55 @@ pub fn block_diag(parts: &[Dense]) -> Dense {
 ///
 /// `rounded` holds weights already on the int8 grid (GPTQ, [`super::gptq`]); layers not in
 /// it round to nearest.
-pub fn lower(net: &FloatNet, ranges: Ranges, act: DType, rounded: &Rounded) -> (Graph, GraphIo) {
-    let mut qmax = BTreeMap::new();
+pub fn lower(
+    net: &FloatNet,
+    ranges: Ranges,
+    act: DType,
+    rounded: &Rounded,
+) -> Result<(Graph, GraphIo), ExportError> {
+    let mut qmax: BTreeMap<String, i32> = BTreeMap::new();
     for _ in 0..16 {
         let (g, io) = lower_once(net, ranges.clone(), act, qmax.clone(), rounded);
         let risks = g.overflow_risks();
         if risks.is_empty() {
-            return (g, io);
+            return Ok((g, io));
         }
-        for (name, factor) in risks {
-            let m = qmax.entry(name).or_insert(QMAX16);
-            *m = ((*m as f64 * factor * 0.98) as i32).clamp(1, QMAX16);
+        // Each input once per round, by its worst consumer (a tensor feeding two risky
+        // layers must not shrink twice).
+        let mut worst: BTreeMap<String, (f64, String)> = BTreeMap::new();
+        for r in risks {
+            let Some(input) = r.input else {
+                return Err(ExportError::AccumulatorOverflow {
+                    layer: r.layer,
+                    input: "an input without a calibrated range".into(),
+                });
+            };
+            let e = worst.entry(input).or_insert((1.0, String::new()));
+            if r.factor < e.0 {
+                *e = (r.factor, r.layer);
+            }
+        }
+        for (name, (factor, layer)) in worst {
+            let m = qmax.entry(name.clone()).or_insert(QMAX16);
+            if *m <= 1 {
+                return Err(ExportError::AccumulatorOverflow { layer, input: name });
+            }
+            *m = ((*m as f64 * factor * 0.98) as i32).clamp(1, *m - 1);
+            tracing::info!(
+                "int16 tensor {name}: codes narrowed to +-{} so that {layer}'s accumulator \
+                 cannot overflow",
+                *m
+            );
         }
     }
-    lower_once(net, ranges, act, qmax, rounded)
+    let (g, io) = lower_once(net, ranges, act, qmax, rounded);
+    match g.overflow_risks().into_iter().next() {
+        None => Ok((g, io)),
+        Some(r) => Err(ExportError::AccumulatorOverflow {
+            layer: r.layer,
+            input: r.input.unwrap_or_default(),
+        }),
+    }
 }
 
 fn lower_once(
@@ -540,8 +612,17 @@ fn lower_once(
         multiplier: pm,
         shift: ps,
     }));
+    g.rescaled(pool, &[t]);
     let scalars = if act == DType::I16 {
-        g.tensor(&[5], DType::I16, SCALAR_Q16)
+        // [-1, 1] onto +-qmax (32767 unless a bias needed a coarser scale); the runtime
+        // quantizes them and clamps to the whole int16 range.
+        let q = QParams {
+            scale: SCALAR_Q16.scale * QMAX16 as f32 / g.qmax_of("scalars") as f32,
+            zero_point: 0,
+        };
+        let t = g.tensor(&[5], DType::I16, q);
+        g.names[t as usize] = Some("scalars".into());
+        t
     } else {
         g.tensor(&[5], DType::I8, SCALAR_Q)
     };
@@ -572,6 +653,7 @@ fn lower_once(
         multipliers,
         shifts,
     }));
+    g.rescaled(cat, &[pool, sf]);
     let feat = g.fc(&net.fusion, cat, "features", false, true);
     let mut p = feat;
     for (i, l) in net.pi.iter().enumerate() {

@@ -51,6 +51,11 @@ pub enum ExportError {
         expected: usize,
         found: usize,
     },
+    #[error(
+        "the int16 accumulator of layer {layer} could overflow 32 bits and its input {input} \
+         cannot be given fewer codes; export with --activations int8"
+    )]
+    AccumulatorOverflow { layer: String, input: String },
     #[error("activations must be int8 or int16, not {found}")]
     ActivationType { found: &'static str },
     #[error("the quantized graph was refused by the policy file format: {0}")]
@@ -200,7 +205,7 @@ pub fn export_policy_with(
         Rounding::Gptq => gptq::round_all(net, episodes, gptq::CORRECTED),
         Rounding::Nearest => gptq::Rounded::new(),
     };
-    let (mut g, io) = lower(net, ranges, activations, &rounded);
+    let (mut g, io) = lower(net, ranges, activations, &rounded)?;
     let ops: Vec<_> = g.ops.iter().map(|o| o.as_op()).collect();
     let note = if provenance.note.is_empty() {
         net.arch.summary()
