@@ -76,7 +76,8 @@ impl<'a> Policy<'a> {
         }
         // int16 tensors lie at even offsets; the arena's start is made even by skipping
         // its first byte where the caller's buffer is odd (the slack `arena_bytes` counts).
-        let skip = if align_slack(&pf) > 0 {
+        let slack = align_slack(&pf);
+        let skip = if slack > 0 {
             arena.as_ptr().align_offset(2).min(1)
         } else {
             0
@@ -84,7 +85,7 @@ impl<'a> Policy<'a> {
         let needed = h.arena_bytes;
         if arena.len() < needed as usize + skip {
             return Err(Error::ArenaTooSmall {
-                needed: needed.saturating_add(align_slack(&pf) as u32),
+                needed: needed.saturating_add(slack as u32),
                 available: arena.len(),
             });
         }

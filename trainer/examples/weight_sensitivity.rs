@@ -2,94 +2,29 @@
 //! the float network with every weight (or one layer's) rounded to per-channel int8 and
 //! activations left in float, over held-out rollouts, and counts the steps whose most
 //! probable valid action changes: nearest rounding, the exporter's GPTQ without and with its
-//! drift corrections (`export::gptq::CORRECTED`), and per layer (nearest) with `per-layer`.
+//! drift corrections (`export::gptq::CORRECTED`), and per layer (nearest; the per-scalar
+//! MLPs stay float there) with `per-layer`.
 //!
 //! ```text
 //! cargo run --release -p trainer --example weight_sensitivity -- RUN [per-layer]
 //! ```
 use trainer::calib::{argmax_valid, push_latent};
-use trainer::export::float_net::{Conv, Dense, FloatNet};
+use trainer::export::float_net::FloatNet;
 use trainer::export::from_run::{collect, load_float_net, CALIB_SEED, HOLDOUT_SEED};
-use trainer::export::gptq::{dequantized, round_all};
+use trainer::export::gptq::{dequantize_into, dequantized, for_each_layer, round_all, Rounded};
 use trainer::export::quant::quantize_weights;
 
-fn fq(w: &mut [f32], channels: usize, interleaved: bool) {
-    let (q, s) = quantize_weights(w, channels, interleaved);
-    let per = w.len() / channels;
-    for (i, (x, b)) in w.iter_mut().zip(&q).enumerate() {
-        let c = if interleaved { i % channels } else { i / per };
-        *x = *b as i8 as f32 * s[c];
-    }
-}
-
-fn conv(c: &mut Conv) {
-    fq(&mut c.w, c.cout, c.depthwise);
-}
-
-fn dense(d: &mut Dense) {
-    fq(&mut d.w, d.out, false);
-}
-
-/// A layer's name and a function that rounds it in a network.
-type Rounder = (String, Box<dyn Fn(&mut FloatNet)>);
-
-/// Every weighted layer, by name, as a function that rounds it.
-fn layers(net: &mut FloatNet) -> Vec<Rounder> {
-    let mut v: Vec<Rounder> = vec![(
-        "stem".into(),
-        Box::new(|n: &mut FloatNet| conv(&mut n.stem)),
-    )];
-    for i in 0..net.blocks.len() {
-        v.push((
-            format!("b{i}.expand"),
-            Box::new(move |n: &mut FloatNet| {
-                if let Some(e) = n.blocks[i].expand.as_mut() {
-                    conv(e)
-                }
-            }),
-        ));
-        v.push((
-            format!("b{i}.dw"),
-            Box::new(move |n: &mut FloatNet| conv(&mut n.blocks[i].dw)),
-        ));
-        v.push((
-            format!("b{i}.project"),
-            Box::new(move |n: &mut FloatNet| conv(&mut n.blocks[i].project)),
-        ));
-    }
-    v.push((
-        "latent".into(),
-        Box::new(|n: &mut FloatNet| dense(&mut n.latent)),
-    ));
-    for i in 0..net.temporal.len() {
-        v.push((
-            format!("t{i}"),
-            Box::new(move |n: &mut FloatNet| conv(&mut n.temporal[i])),
-        ));
-    }
-    v.push((
-        "scalars".into(),
-        Box::new(|n: &mut FloatNet| {
-            n.scalar_hidden.iter_mut().for_each(dense);
-            n.scalar_out.iter_mut().for_each(dense);
-            dense(&mut n.scalar_fusion);
-        }),
-    ));
-    v.push((
-        "fusion".into(),
-        Box::new(|n: &mut FloatNet| dense(&mut n.fusion)),
-    ));
-    for i in 0..net.pi.len() {
-        v.push((
-            format!("pi{i}"),
-            Box::new(move |n: &mut FloatNet| dense(&mut n.pi[i])),
-        ));
-    }
-    v.push((
-        "pi_out".into(),
-        Box::new(|n: &mut FloatNet| dense(&mut n.pi_out)),
-    ));
-    v
+/// `net` with the layers `only` names (all when `None`) rounded to nearest int8.
+fn nearest(net: &FloatNet, only: Option<&str>) -> FloatNet {
+    let mut g = net.clone();
+    for_each_layer(&mut g, |key, _, mut l| {
+        if only.is_none_or(|o| o == key) {
+            let (w, c, interleaved) = l.weights();
+            let (b, s) = quantize_weights(w, c, interleaved);
+            dequantize_into(w, &b, &s, c, interleaved);
+        }
+    });
+    g
 }
 
 fn main() {
@@ -119,15 +54,10 @@ fn main() {
         }
         100.0 * n as f64 / total as f64
     };
-    let mut scratch = net.clone();
-    let all = layers(&mut scratch);
-    let mut q = net.clone();
-    for (_, f) in &all {
-        f(&mut q);
-    }
+    // Every layer to nearest (the per-scalar MLPs too, as the exporter writes them).
     println!(
         "all weights int8 (nearest), activations float: {:.2}% flips",
-        flips(&q)
+        flips(&dequantized(&nearest(&net, None), &Rounded::new()))
     );
     // GPTQ-rounded weights (the exporter's), dequantized.
     let calib = collect(&mut *env, &net, config, 1200, CALIB_SEED, 400);
@@ -141,9 +71,9 @@ fn main() {
     if std::env::args().nth(2).is_none() {
         return;
     }
-    for (name, f) in &all {
-        let mut q = net.clone();
-        f(&mut q);
-        println!("{name:14} {:.2}% flips", flips(&q));
+    let mut keys = Vec::new();
+    for_each_layer(&mut net.clone(), |key, _, _| keys.push(key.to_string()));
+    for key in keys {
+        println!("{key:14} {:.2}% flips", flips(&nearest(&net, Some(&key))));
     }
 }

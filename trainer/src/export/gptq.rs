@@ -119,68 +119,94 @@ impl Layer {
     }
 }
 
-/// Every weighted layer of `net` that GPTQ rounds, keyed as `graph::lower` names them, in
-/// graph order. The block-diagonal per-scalar MLPs are left to nearest rounding: their blocks
+/// A weighted layer of the float network, borrowed mutably by [`for_each_layer`].
+pub enum LayerMut<'a> {
+    /// A convolution; `true` when it runs over time (`[T, C]`, the temporal head).
+    Conv(&'a mut Conv, bool),
+    Dense(&'a mut Dense),
+}
+
+impl LayerMut<'_> {
+    /// The float weights, their output channels and whether the layout is channel-minor
+    /// (depthwise `[k][k][C]`).
+    pub fn weights(&mut self) -> (&mut Vec<f32>, usize, bool) {
+        match self {
+            LayerMut::Conv(c, _) => (&mut c.w, c.cout, c.depthwise),
+            LayerMut::Dense(d) => (&mut d.w, d.out, false),
+        }
+    }
+}
+
+/// Calls `f(key, input, layer)` for every weighted layer of `net` that GPTQ rounds, in graph
+/// order: `key` as `graph::lower` names the layer, `input` the probe name of its float
+/// input. The block-diagonal per-scalar MLPs are left out (nearest rounding): their blocks
 /// have one or a few inputs each (nothing to compensate with), and error moved across blocks
 /// would break the block structure the float network has.
-pub fn layers(net: &FloatNet) -> Vec<Layer> {
-    let mut v = vec![Layer::conv("stem".into(), "frame".into(), &net.stem, false)];
+pub fn for_each_layer(net: &mut FloatNet, mut f: impl FnMut(&str, &str, LayerMut<'_>)) {
+    f("stem", "frame", LayerMut::Conv(&mut net.stem, false));
     let mut x = "stem".to_string();
-    for (i, blk) in net.blocks.iter().enumerate() {
+    for (i, blk) in net.blocks.iter_mut().enumerate() {
         // A hard-swish stage's conv is keyed `{name}.pre`; its activated output is `{name}`.
-        let key = |name: String| {
-            if blk.hswish {
-                format!("{name}.pre")
-            } else {
-                name
-            }
-        };
-        if let Some(e) = &blk.expand {
-            v.push(Layer::conv(
-                key(format!("b{i}.expand")),
-                x.clone(),
-                e,
-                false,
-            ));
+        let pre = if blk.hswish { ".pre" } else { "" };
+        if let Some(e) = blk.expand.as_mut() {
+            f(&format!("b{i}.expand{pre}"), &x, LayerMut::Conv(e, false));
             x = format!("b{i}.expand");
         }
-        v.push(Layer::conv(
-            key(format!("b{i}.dw")),
-            x.clone(),
-            &blk.dw,
-            false,
-        ));
-        x = format!("b{i}.dw");
-        v.push(Layer::conv(format!("b{i}.project"), x, &blk.project, false));
-        x = format!("b{i}.project");
-        if blk.residual {
-            x = format!("b{i}.add");
-        }
+        f(
+            &format!("b{i}.dw{pre}"),
+            &x,
+            LayerMut::Conv(&mut blk.dw, false),
+        );
+        let project = format!("b{i}.project");
+        f(
+            &project,
+            &format!("b{i}.dw"),
+            LayerMut::Conv(&mut blk.project, false),
+        );
+        x = if blk.residual {
+            format!("b{i}.add")
+        } else {
+            project
+        };
     }
-    v.push(Layer::dense("latent", &x, &net.latent));
+    f("latent", &x, LayerMut::Dense(&mut net.latent));
     let mut t = "history".to_string();
-    for (i, c) in net.temporal.iter().enumerate() {
-        v.push(Layer::conv(format!("t{i}"), t, c, true));
-        t = format!("t{i}");
+    for (i, c) in net.temporal.iter_mut().enumerate() {
+        let key = format!("t{i}");
+        f(&key, &t, LayerMut::Conv(c, true));
+        t = key;
     }
-    v.push(Layer::dense(
+    f(
         "scalar_fusion",
         "scalar_out",
-        &net.scalar_fusion,
-    ));
-    v.push(Layer::dense("features", "concat", &net.fusion));
+        LayerMut::Dense(&mut net.scalar_fusion),
+    );
+    f("features", "concat", LayerMut::Dense(&mut net.fusion));
     let mut p = "features".to_string();
-    for (i, l) in net.pi.iter().enumerate() {
-        v.push(Layer::dense(&format!("pi{i}"), &p, l));
-        p = format!("pi{i}");
+    for (i, l) in net.pi.iter_mut().enumerate() {
+        let key = format!("pi{i}");
+        f(&key, &p, LayerMut::Dense(l));
+        p = key;
     }
-    v.push(Layer::dense("logits", &p, &net.pi_out));
+    f("logits", &p, LayerMut::Dense(&mut net.pi_out));
     let mut q = "features".to_string();
-    for (i, l) in net.vf.iter().enumerate() {
-        v.push(Layer::dense(&format!("vf{i}"), &q, l));
-        q = format!("vf{i}");
+    for (i, l) in net.vf.iter_mut().enumerate() {
+        let key = format!("vf{i}");
+        f(&key, &q, LayerMut::Dense(l));
+        q = key;
     }
-    v.push(Layer::dense("value", &q, &net.vf_out));
+    f("value", &q, LayerMut::Dense(&mut net.vf_out));
+}
+
+/// Every weighted layer of `net` that GPTQ rounds ([`for_each_layer`]), in graph order.
+pub fn layers(net: &FloatNet) -> Vec<Layer> {
+    let mut v = Vec::new();
+    for_each_layer(&mut net.clone(), |key, input, l| {
+        v.push(match l {
+            LayerMut::Conv(c, one_d) => Layer::conv(key.into(), input.into(), c, one_d),
+            LayerMut::Dense(d) => Layer::dense(key, input, d),
+        })
+    });
     v
 }
 
@@ -502,55 +528,26 @@ fn round_row(w: &[f64], scale: f64, u: &DMatrix<f64>, k: usize) -> Vec<i8> {
 /// network computes, up to activation rounding.
 pub fn dequantized(net: &FloatNet, r: &Rounded) -> FloatNet {
     let mut g = net.clone();
-    let set = |w: &mut [f32], key: &str, channels: usize, interleaved: bool| {
-        let Some((b, s)) = r.get(key) else {
-            return;
-        };
-        let per = w.len() / channels.max(1);
-        for (i, (x, q)) in w.iter_mut().zip(b).enumerate() {
-            let c = if interleaved { i % channels } else { i / per };
-            *x = *q as i8 as f32 * s[c];
+    for_each_layer(&mut g, |key, _, mut l| {
+        if let Some((b, s)) = r.get(key) {
+            let (w, channels, interleaved) = l.weights();
+            dequantize_into(w, b, s, channels, interleaved);
         }
-    };
-    let nearest = |d: &mut Dense| {
+    });
+    for d in g.scalar_hidden.iter_mut().chain(g.scalar_out.iter_mut()) {
         let (b, s) = quantize_weights(&d.w, d.out, false);
-        for (i, (x, q)) in d.w.iter_mut().zip(&b).enumerate() {
-            *x = *q as i8 as f32 * s[i / d.inp];
-        }
-    };
-    set(&mut g.stem.w, "stem", g.stem.cout, false);
-    for (i, blk) in g.blocks.iter_mut().enumerate() {
-        let pre = |n: String| if blk.hswish { format!("{n}.pre") } else { n };
-        let (ek, dk) = (pre(format!("b{i}.expand")), pre(format!("b{i}.dw")));
-        if let Some(e) = blk.expand.as_mut() {
-            set(&mut e.w, &ek, e.cout, false);
-        }
-        set(&mut blk.dw.w, &dk, blk.dw.cout, true);
-        let pk = format!("b{i}.project");
-        set(&mut blk.project.w, &pk, blk.project.cout, false);
+        dequantize_into(&mut d.w, &b, &s, d.out, false);
     }
-    set(&mut g.latent.w, "latent", g.latent.out, false);
-    for (i, t) in g.temporal.iter_mut().enumerate() {
-        set(&mut t.w, &format!("t{i}"), t.cout, false);
-    }
-    g.scalar_hidden.iter_mut().for_each(nearest);
-    g.scalar_out.iter_mut().for_each(nearest);
-    set(
-        &mut g.scalar_fusion.w,
-        "scalar_fusion",
-        g.scalar_fusion.out,
-        false,
-    );
-    set(&mut g.fusion.w, "features", g.fusion.out, false);
-    for (i, l) in g.pi.iter_mut().enumerate() {
-        set(&mut l.w, &format!("pi{i}"), l.out, false);
-    }
-    set(&mut g.pi_out.w, "logits", g.pi_out.out, false);
-    for (i, l) in g.vf.iter_mut().enumerate() {
-        set(&mut l.w, &format!("vf{i}"), l.out, false);
-    }
-    set(&mut g.vf_out.w, "value", g.vf_out.out, false);
     g
+}
+
+/// Overwrites float weights with int8 codes `b` times their channel's scale `s`.
+pub fn dequantize_into(w: &mut [f32], b: &[u8], s: &[f32], channels: usize, interleaved: bool) {
+    let per = w.len() / channels.max(1);
+    for (i, (x, q)) in w.iter_mut().zip(b).enumerate() {
+        let c = if interleaved { i % channels } else { i / per };
+        *x = *q as i8 as f32 * s[c];
+    }
 }
 
 /// The layers whose weights absorb upstream drift: the end of the encoder, the fused
