@@ -92,6 +92,16 @@ fn view_mut(b: &mut [u8], d: DType) -> Option<Out<'_>> {
     }
 }
 
+/// Runs `$body` with `$a` bound to the input's typed slice, for each input type.
+macro_rules! each_input {
+    ($x:expr, |$a:ident| $body:expr) => {
+        match $x {
+            In::I8($a) => $body,
+            In::I16($a) => $body,
+        }
+    };
+}
+
 /// Runs `$body` with `$a` bound to the input's typed slice and `$b` to the output's, for
 /// each of the four type pairs (each arm monomorphises the generic kernels it names).
 macro_rules! each_pair {
@@ -248,12 +258,12 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
             let (n, cout) = (i.elements() as usize, o.shape[0] as usize);
             let (w, q) = (as_i8(params.weights), channel_quant(params));
             if !act_out {
-                match (x, fast) {
-                    (In::I8(a), true) => fast::fc_i32(n, cout, a, w, &q, i.zero_point, out),
-                    (In::I8(a), false) => reference::fc_i32(n, cout, a, w, &q, i.zero_point, out),
-                    (In::I16(a), true) => fast::fc_i32(n, cout, a, w, &q, i.zero_point, out),
-                    (In::I16(a), false) => reference::fc_i32(n, cout, a, w, &q, i.zero_point, out),
-                }
+                let zp = i.zero_point;
+                each_input!(x, |a| if fast {
+                    fast::fc_i32(n, cout, a, w, &q, zp, out)
+                } else {
+                    reference::fc_i32(n, cout, a, w, &q, zp, out)
+                });
                 return true;
             }
             let oq = out_quant(i, o, act);

@@ -192,7 +192,7 @@ fn requant_dsp_matches_requant_i8() {
     ];
     let check = |acc: i32, m: i32, s: i32, oq: &OutQuant| {
         let right = (-s).clamp(0, 31) as u32;
-        let got = requant_dsp(acc, m, 1 << (right - 2), right - 1, oq);
+        let got = requant_dsp(acc, m, 1 << (right - 2), right - 1, oq) as i8;
         let want = runtime::quant::requant_i8(acc, m, s, oq.out_zp, oq.min, oq.max);
         assert_eq!(got, want, "acc {acc} m {m} s {s} {oq:?}");
     };

@@ -562,7 +562,7 @@ fn add_i8(p: &AddParams, a: &[i8], b: &[i8], out: &mut [i8]) {
         let (khi, sh) = (1i32 << (right - 2), right - 1);
         for ((o, &av), &bv) in out.iter_mut().zip(a).zip(b) {
             let sum = at(&ta, av).wrapping_add(at(&tb, bv));
-            *o = requant_dsp(sum, p.out_multiplier, khi, sh, &oq);
+            *o = requant_dsp(sum, p.out_multiplier, khi, sh, &oq) as i8;
         }
     } else {
         for ((o, &av), &bv) in out.iter_mut().zip(a).zip(b) {

@@ -1,6 +1,6 @@
 //! Requantization of a block of accumulators with per-channel parameters decoded once.
 //!
-//! `quant::requant_i8` decodes the multiplier bytes, clamps the shift into a left and a right
+//! `quant::requant` decodes the multiplier bytes, clamps the shift into a left and a right
 //! part and guards the one overflowing `SRDHM` input on every call: about 40 instructions
 //! on a Cortex-M4, more than the 24 multiply-accumulates of a small pointwise output. The
 //! optimised kernels requantize the same channels for every pixel, so [`ChannelParams`]
@@ -8,7 +8,7 @@
 //! the rest: the same formula, bit for bit, with the shifts and rounding mask ready and the
 //! `i32::MIN * i32::MIN` guard dropped, which is exact because every multiplier it is used
 //! with is non-negative (validated files always are; a block with a negative one takes
-//! the general `requant_i8`).
+//! the general `quant::requant`).
 
 use super::{Act, ChannelQuant, OutQuant};
 use crate::quant::requant;
@@ -16,16 +16,11 @@ use crate::quant::requant;
 /// Channels decoded at a time.
 pub const BLOCK: usize = 256;
 
-/// `requant_i8(acc, m, s, ...)` for `m >= 0`, with `left = clamp(s, 0, 30)`,
-/// `right = clamp(-s, 0, 31)` and `mask = 2^right - 1` precomputed.
+/// The clamped code `quant::requant(acc, m, s, ...)` gives (any output type), for `m >= 0`,
+/// with `left = clamp(s, 0, 30)`, `right = clamp(-s, 0, 31)` and `mask = 2^right - 1`
+/// precomputed.
 #[inline(always)]
-pub fn requant_lean(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &OutQuant) -> i8 {
-    requant_lean32(acc, m, left, right, mask, oq) as i8
-}
-
-/// [`requant_lean`] before the cast: the clamped code (any output type).
-#[inline(always)]
-pub fn requant_lean32(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &OutQuant) -> i32 {
+pub fn requant_lean(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &OutQuant) -> i32 {
     let x = acc.saturating_mul(1 << left);
     // m >= 0, so x * m is never i32::MIN * i32::MIN: SRDHM needs no saturation here.
     let y = ((x as i64 * m as i64 + (1 << 30)) >> 31) as i32;
@@ -34,8 +29,8 @@ pub fn requant_lean32(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &O
     r.saturating_add(oq.out_zp).clamp(oq.min, oq.max)
 }
 
-/// `requant_i8(acc, m, -e, ...)` for `m >= 0` and a right shift `e` in `2..=31` (no left
-/// shift), with `khi = 2^(e - 2)` and `sh = e - 1` precomputed: one 64-bit multiply-add
+/// The clamped code `quant::requant(acc, m, -e, ...)` gives (any output type), for `m >= 0`
+/// and a right shift `e` in `2..=31` (no left shift), with `khi = 2^(e - 2)` and `sh = e - 1` precomputed: one 64-bit multiply-add
 /// (`SMLAL` on a Cortex-M4) and one shift instead of the high multiply and the rounding
 /// divide. Why it is the same bits (p = acc * m, exact in i64):
 /// - `SRDHM` is `y = floor((p + 2^30) / 2^31)` (no saturation case: `m >= 0`), and gemmlowp's
@@ -52,13 +47,7 @@ pub fn requant_lean32(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &O
 ///
 /// `tests/quant.rs` checks it against `requant_i8` over the edges and a random sweep.
 #[inline(always)]
-pub fn requant_dsp(acc: i32, m: i32, khi: i32, sh: u32, oq: &OutQuant) -> i8 {
-    requant_dsp32(acc, m, khi, sh, oq) as i8
-}
-
-/// [`requant_dsp`] before the cast: the clamped code (any output type).
-#[inline(always)]
-pub fn requant_dsp32(acc: i32, m: i32, khi: i32, sh: u32, oq: &OutQuant) -> i32 {
+pub fn requant_dsp(acc: i32, m: i32, khi: i32, sh: u32, oq: &OutQuant) -> i32 {
     let lo = ((acc as u32) & 0x8000_0000) | 0x4000_0000;
     let hi = khi.wrapping_add(acc >> 31);
     let nudge = ((hi as i64) << 32) | lo as i64;
@@ -167,7 +156,7 @@ impl ChannelParams {
         #[cfg(target_arch = "arm")]
         if self.dsp {
             for j in 0..n {
-                out[j] = B::put(requant_dsp32(acc[j], m[j], khi[j], sh[j] as u32, oq));
+                out[j] = B::put(requant_dsp(acc[j], m[j], khi[j], sh[j] as u32, oq));
             }
             return;
         }
@@ -186,10 +175,10 @@ impl ChannelParams {
                 );
             for j in done..n {
                 out[j] = B::put(if self.dsp {
-                    requant_dsp32(acc[j], m[j], khi[j], sh[j] as u32, oq)
+                    requant_dsp(acc[j], m[j], khi[j], sh[j] as u32, oq)
                 } else {
                     let (l, r) = (left[j] as u32, right[j] as u32);
-                    requant_lean32(acc[j], m[j], l, r, mask[j], oq)
+                    requant_lean(acc[j], m[j], l, r, mask[j], oq)
                 });
             }
         } else {

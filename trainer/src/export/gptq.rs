@@ -586,19 +586,20 @@ pub fn round_all(net: &FloatNet, episodes: &[CalibEpisode], correct: &[&str]) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Seeded uniform draws in `[-0.5, 0.5)`.
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        move || rng.gen_range(-0.5..0.5)
+    }
 
     /// On correlated inputs GPTQ's output error is below nearest rounding's, on the same grid.
     #[test]
     fn gptq_beats_nearest_rounding_on_correlated_inputs() {
         let k = 16;
         // Inputs: a shared factor plus a little noise, so they co-vary strongly.
-        let mut seed = 1u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 33) as f64 / (1u64 << 31) as f64) - 0.5
-        };
+        let mut next = uniform(1);
         let xs: Vec<Vec<f64>> = (0..400)
             .map(|_| {
                 let f = next();
@@ -643,13 +644,7 @@ mod tests {
     #[test]
     fn drift_correction_undoes_a_scaled_input() {
         let k = 6;
-        let mut seed = 7u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 33) as f64 / (1u64 << 31) as f64) - 0.5
-        };
+        let mut next = uniform(7);
         let (mut h, mut d) = (vec![0f64; k * k], vec![0f64; k * k]);
         for _ in 0..500 {
             let xf: Vec<f64> = (0..k).map(|_| next()).collect();

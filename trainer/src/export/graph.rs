@@ -151,7 +151,7 @@ impl OwnedOp {
 }
 
 /// The graph under construction.
-pub struct Graph {
+pub struct Graph<'r> {
     pub tensors: Vec<Tensor>,
     pub q: Vec<QParams>,
     pub ops: Vec<OwnedOp>,
@@ -166,7 +166,7 @@ pub struct Graph {
     names: Vec<Option<String>>,
     bound: Vec<i64>,
     /// Weights already rounded to the int8 grid (GPTQ), by layer key; others round to nearest.
-    rounded: Rounded,
+    rounded: &'r Rounded,
 }
 
 /// Where the runtime feeds and reads (ids into `Graph::tensors`).
@@ -180,7 +180,7 @@ pub struct GraphIo {
     pub encoder_ops: u16,
 }
 
-impl Graph {
+impl Graph<'_> {
     fn qmax_of(&self, name: &str) -> i32 {
         self.qmax.get(name).copied().unwrap_or(QMAX16)
     }
@@ -489,12 +489,12 @@ pub fn block_diag(parts: &[Dense]) -> Dense {
 ///
 /// `rounded` holds weights already on the int8 grid (GPTQ, [`super::gptq`]); layers not in
 /// it round to nearest.
-pub fn lower(
+pub fn lower<'r>(
     net: &FloatNet,
     ranges: Ranges,
     act: DType,
-    rounded: &Rounded,
-) -> Result<(Graph, GraphIo), ExportError> {
+    rounded: &'r Rounded,
+) -> Result<(Graph<'r>, GraphIo), ExportError> {
     let mut qmax: BTreeMap<String, i32> = BTreeMap::new();
     for _ in 0..16 {
         let (g, io) = lower_once(net, ranges.clone(), act, qmax.clone(), rounded);
@@ -540,13 +540,13 @@ pub fn lower(
     }
 }
 
-fn lower_once(
+fn lower_once<'r>(
     net: &FloatNet,
     ranges: Ranges,
     act: DType,
     qmax: BTreeMap<String, i32>,
-    rounded: &Rounded,
-) -> (Graph, GraphIo) {
+    rounded: &'r Rounded,
+) -> (Graph<'r>, GraphIo) {
     let mut g = Graph {
         tensors: Vec::new(),
         q: Vec::new(),
@@ -556,7 +556,7 @@ fn lower_once(
         qmax,
         names: Vec::new(),
         bound: Vec::new(),
-        rounded: rounded.clone(),
+        rounded,
     };
     let [h, w, c] = net.arch.frame.map(|d| d as usize);
     let frame = g.tensor(
