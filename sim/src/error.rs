@@ -108,6 +108,16 @@ pub enum SimError {
         /// Where it looked.
         looked: PathBuf,
     },
+    /// A map on which no random route fits the asked-for length.
+    #[error("map {map:?}: no random route: expected {expected}, found {found}")]
+    NoRandomRoute {
+        /// The map's name.
+        map: String,
+        /// What was asked for (length range, drivable lanes only).
+        expected: String,
+        /// What the walks found instead.
+        found: String,
+    },
     /// Writing a picture failed.
     #[error("{path}: cannot write picture: {message}")]
     Picture {

@@ -119,6 +119,11 @@ impl Route {
         self.path.turns()
     }
 
+    /// The junctions the route passes, with the way it turns at each.
+    pub fn junctions(&self) -> Vec<crate::junction::JunctionPass> {
+        crate::junction::junction_passes(&self.path)
+    }
+
     /// The largest heading deviation from the start heading (degrees).
     pub fn max_heading_deviation_deg(&self) -> f64 {
         self.path.max_heading_deviation().to_degrees()
@@ -151,12 +156,14 @@ struct RouteDef {
     parts: Option<usize>,
 }
 
-const FIXTURES: [(&str, &str); 2] = [
+const FIXTURES: [(&str, &str); 4] = [
     (
         "default",
         include_str!("../../fixtures/routes/default.toml"),
     ),
     ("town07", include_str!("../../fixtures/routes/town07.toml")),
+    ("town01", include_str!("../../fixtures/routes/town01.toml")),
+    ("town02", include_str!("../../fixtures/routes/town02.toml")),
 ];
 
 impl RouteSet {
@@ -276,7 +283,12 @@ impl RouteSet {
     }
 }
 
-fn build(name: String, category: RouteCategory, lanes: Vec<usize>, path: RoutePath) -> Route {
+pub(crate) fn build(
+    name: String,
+    category: RouteCategory,
+    lanes: Vec<usize>,
+    path: RoutePath,
+) -> Route {
     let p0 = path.point(0);
     let t0 = path.tangent(0);
     let goal = path.point(path.len() - 1);
@@ -314,7 +326,7 @@ fn parse_key(key: &str) -> Option<(&str, i32)> {
 
 /// Follows successors from `start` while they stay on the same road and lane
 /// number (the lane sections of one road), returning the chain.
-fn chain_on_road(map: &Map, start: usize) -> Vec<usize> {
+pub(crate) fn chain_on_road(map: &Map, start: usize) -> Vec<usize> {
     let lanes = map.lanes();
     let mut chain = vec![start];
     let mut at = start;
@@ -362,7 +374,7 @@ fn resolve_path(map: &Map, keys: &[String]) -> Result<Vec<usize>, String> {
             let from = *out.last().expect("non-empty");
             let via = connect(map, from, &candidates).ok_or_else(|| {
                 format!(
-                    "path[{}] -> path[{k}]: no lane-graph connection from road {} lane {} to road {road} lane {lane} within 3 connectors",
+                    "path[{}] -> path[{k}]: no lane-graph connection from road {} lane {} to road {road} lane {lane} through at most 3 other roads",
                     k - 1,
                     lanes[from].road,
                     lanes[from].lane
@@ -378,14 +390,18 @@ fn resolve_path(map: &Map, keys: &[String]) -> Result<Vec<usize>, String> {
 }
 
 /// Shortest (by length) connection from the end of lane `from` into any of
-/// `targets`, through at most three intermediate lanes. Returns the
-/// intermediate lanes followed by the target reached. Deterministic: ties
+/// `targets`, through lanes of at most three intermediate roads (a junction
+/// connector may be cut into many lane sections, all of one road). Returns
+/// the intermediate lanes followed by the target reached. Deterministic: ties
 /// keep the first found in successor order.
 fn connect(map: &Map, from: usize, targets: &[usize]) -> Option<Vec<usize>> {
+    const MAX_ROADS: usize = 3;
+    // Bounds the search on maps whose connectors have very many sections.
+    const MAX_LANES: usize = 40;
     let lanes = map.lanes();
     let mut best: Option<(f64, Vec<usize>)> = None;
-    let mut stack: Vec<(Vec<usize>, f64)> = vec![(vec![from], 0.0)];
-    while let Some((path, len)) = stack.pop() {
+    let mut stack: Vec<(Vec<usize>, f64, usize)> = vec![(vec![from], 0.0, 0)];
+    while let Some((path, len, roads)) = stack.pop() {
         let at = *path.last().expect("non-empty");
         for &s in &lanes[at].successors {
             if path.contains(&s) {
@@ -397,10 +413,13 @@ fn connect(map: &Map, from: usize, targets: &[usize]) -> Option<Vec<usize>> {
                     p.push(s);
                     best = Some((len, p));
                 }
-            } else if path.len() <= 3 && lanes[s].is_drivable() {
+                continue;
+            }
+            let roads = roads + usize::from(path.len() == 1 || lanes[s].road != lanes[at].road);
+            if roads <= MAX_ROADS && path.len() <= MAX_LANES && lanes[s].is_drivable() {
                 let mut p = path.clone();
                 p.push(s);
-                stack.push((p, len + lanes[s].length()));
+                stack.push((p, len + lanes[s].length(), roads));
             }
         }
     }

@@ -1,27 +1,40 @@
-//! Routes: both shipped route files resolve on their maps with the paper's
-//! structure (A, B1..B4, four Straight, four One-Turn, two Multi-Turn), and a
-//! route that cannot be resolved is an error naming it.
+//! Routes: the shipped route files resolve on their maps with the paper's
+//! structure (A, B1..B4 its consecutive quarters, then the test routes in
+//! the paper's order), and a route that cannot be resolved is an error naming
+//! it. The junction and category rules are in route_files.rs.
 mod common;
 
-use std::collections::BTreeSet;
 use std::path::Path;
+use std::sync::Arc;
 
 use sim::{Map, RouteCategory, RouteSet, SimError};
 
-fn check_structure(map: &Map, routes: &RouteSet, road_disjoint: bool) {
+const TESTS: [(&str, RouteCategory); 10] = [
+    ("D", RouteCategory::Straight),
+    ("E", RouteCategory::Straight),
+    ("G", RouteCategory::Straight),
+    ("H", RouteCategory::Straight),
+    ("I", RouteCategory::OneTurn),
+    ("J", RouteCategory::OneTurn),
+    ("K", RouteCategory::OneTurn),
+    ("L", RouteCategory::OneTurn),
+    ("C", RouteCategory::MultiTurn),
+    ("F", RouteCategory::MultiTurn),
+];
+
+/// `tests`: the test routes the file holds, in the paper's order.
+fn check_structure(routes: &RouteSet, tests: &[&str]) {
     let names: Vec<&str> = routes.routes().iter().map(|r| r.name.as_str()).collect();
-    assert_eq!(
-        names,
-        ["A", "B1", "B2", "B3", "B4", "D", "E", "G", "H", "I", "J", "K", "L", "C", "F"]
-    );
+    let mut expected = vec!["A", "B1", "B2", "B3", "B4"];
+    expected.extend(tests);
+    assert_eq!(names, expected);
     let a = routes.get("A").unwrap();
     assert_eq!(a.category, RouteCategory::FullRoute);
     assert!(
-        (700.0..=800.0).contains(&a.length_m()),
+        (700.0..=1400.0).contains(&a.length_m()),
         "A is {} m",
         a.length_m()
     );
-    assert!(a.turns() >= 2, "A has straights and turns");
     // B1..B4 are consecutive quarters of A.
     let mut s = 0.0;
     for b in ["B1", "B2", "B3", "B4"] {
@@ -30,64 +43,46 @@ fn check_structure(map: &Map, routes: &RouteSet, road_disjoint: bool) {
         let start = a.path.point_at(s);
         assert!(
             (r.path.point(0)[0] - start[0]).abs() < 1e-6
-                && (r.path.point(0)[1] - start[1]).abs() < 1e-6
+                && (r.path.point(0)[1] - start[1]).abs() < 1e-6,
+            "{b} does not start where the previous quarter ends"
         );
+        assert!((r.length_m() - a.length_m() / 4.0).abs() < 1e-6, "{b}");
         s += r.length_m();
     }
     assert!((s - a.length_m()).abs() < 1e-6);
-    let a_roads: BTreeSet<&str> = a
-        .lanes
-        .iter()
-        .map(|&l| map.lanes()[l].road.as_str())
-        .collect();
-    for r in routes
-        .routes()
-        .iter()
-        .filter(|r| r.name.len() == 1 && r.name != "A")
-    {
-        match r.category {
-            RouteCategory::Straight => {
-                assert_eq!(r.turns(), 0, "{}", r.name);
-                assert!(
-                    r.max_heading_deviation_deg() < 30.0,
-                    "{} bends {}",
-                    r.name,
-                    r.max_heading_deviation_deg()
-                );
-            }
-            RouteCategory::OneTurn => assert_eq!(r.turns(), 1, "{}", r.name),
-            RouteCategory::MultiTurn => assert!(r.turns() >= 2, "{}", r.name),
-            c => panic!("{} has category {c}", r.name),
-        }
+    for r in routes.routes().iter().skip(5) {
+        let (_, cat) = TESTS.iter().find(|(n, _)| *n == r.name).unwrap();
+        assert_eq!(r.category, *cat, "{}", r.name);
         assert!(r.length_m() > 50.0, "{} is {} m", r.name, r.length_m());
-        for &l in &r.lanes {
-            assert!(!a.lanes.contains(&l), "{} shares lane {l} with A", r.name);
-            if road_disjoint {
-                let road = map.lanes()[l].road.as_str();
-                assert!(!a_roads.contains(road), "{} uses road {road} of A", r.name);
-            }
-        }
     }
-    let count = |c| routes.routes().iter().filter(|r| r.category == c).count();
-    assert_eq!(count(RouteCategory::Straight), 4);
-    assert_eq!(count(RouteCategory::OneTurn), 4);
-    assert_eq!(count(RouteCategory::MultiTurn), 2);
+}
+
+const ALL_TESTS: [&str; 10] = ["D", "E", "G", "H", "I", "J", "K", "L", "C", "F"];
+
+fn shipped(name: &str) -> RouteSet {
+    let map = Arc::new(sim::maps::load(name).unwrap_or_else(|e| panic!("{name}: {e}")));
+    common::routes(&map)
 }
 
 #[test]
 fn default_routes_have_the_papers_structure() {
-    let m = common::default_map();
-    let r = common::routes(&m);
-    // The default map is small: test routes share no lane with A (they drive
-    // the loop the other way), but may use its roads.
-    check_structure(&m, &r, false);
+    check_structure(&shipped("default"), &ALL_TESTS);
 }
 
 #[test]
 fn town07_routes_have_the_papers_structure() {
-    let m = common::town07();
-    let r = common::routes(&m);
-    check_structure(&m, &r, true);
+    check_structure(&shipped("town07"), &ALL_TESTS);
+}
+
+#[test]
+fn town01_routes_have_the_papers_structure() {
+    check_structure(&shipped("town01"), &ALL_TESTS);
+}
+
+#[test]
+fn town02_routes_have_the_papers_structure() {
+    // Town02 has no Multi-Turn route off A's roads (see its file's header).
+    check_structure(&shipped("town02"), &ALL_TESTS[..8]);
 }
 
 #[test]

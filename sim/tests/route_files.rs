@@ -1,0 +1,390 @@
+//! The shipped route files against the route rules, checked from each map's
+//! lane graph: the training route A turns at junctions both ways and crosses
+//! one straight, never drives a road twice, and each of its quarters B1..B4
+//! turns at a junction; the test routes keep off A's roads and are what their
+//! category says; the reference driver completes every route.
+//!
+//! A map whose junctions cannot hold A's junction passes (the default map)
+//! is held to the most they allow instead; see [`Rules::for_map`].
+mod common;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
+
+use sim::junction::Turn;
+use sim::{Map, Route, RouteCategory, RouteSet};
+
+/// Every shipped route file, by map name.
+const FILES: [&str; 4] = ["default", "town07", "town01", "town02"];
+
+const A_LEFT: usize = 3;
+const A_RIGHT: usize = 3;
+const A_STRAIGHT: usize = 1;
+const A_LEN_M: (f64, f64) = (700.0, 1400.0);
+const MIN_TEST_ROUTES: usize = 8;
+const MAX_DEV_M: f64 = 0.3;
+const STRAIGHT_MAX_DEG: f64 = 30.0;
+
+/// The most junction passes a route that never drives a road twice can
+/// have on `map`: each pass enters by one arm (road) and leaves by another,
+/// so a junction with `n` arms can be passed at most `n / 2` times.
+fn max_junction_passes(map: &Map) -> usize {
+    let lanes = map.lanes();
+    let junction_of = |road: &str| {
+        map.network()
+            .road_by_od_id(road)
+            .and_then(|r| r.junction())
+            .map(str::to_string)
+    };
+    let mut arms: BTreeMap<String, BTreeSet<&str>> = BTreeMap::new();
+    for l in lanes.iter().filter(|l| l.is_drivable()) {
+        for m in l.successors.iter().map(|&s| &lanes[s]) {
+            let (connector, arm) = match (l.in_junction, m.in_junction) {
+                (false, true) => (m, l),
+                (true, false) => (l, m),
+                _ => continue,
+            };
+            if let Some(j) = junction_of(&connector.road) {
+                arms.entry(j).or_default().insert(arm.road.as_str());
+            }
+        }
+    }
+    arms.values().map(|a| a.len() / 2).sum()
+}
+
+/// What route A and the test routes of one map must meet.
+#[derive(Debug)]
+struct Rules {
+    left: usize,
+    right: usize,
+    straight: usize,
+    /// Left and right junction turns together.
+    turns: usize,
+    /// Quarters B1..B4 with a junction turn.
+    quarters: usize,
+    /// Test routes keep off A's roads (else only off A's lanes).
+    off_a_roads: bool,
+    /// The most junction passes the map allows A.
+    max_passes: usize,
+}
+
+impl Rules {
+    /// The full rules, unless the map cannot hold seven junction passes for
+    /// a route that never drives a road twice. Then A must turn at as many
+    /// junctions as the map allows, both ways, with a turn in as many
+    /// quarters as it has turns; and as such an A takes nearly every road of
+    /// so small a map, test routes only keep off its lanes.
+    fn for_map(map: &Map) -> Rules {
+        let max_passes = max_junction_passes(map);
+        if max_passes >= A_LEFT + A_RIGHT + A_STRAIGHT {
+            Rules {
+                left: A_LEFT,
+                right: A_RIGHT,
+                straight: A_STRAIGHT,
+                turns: A_LEFT + A_RIGHT,
+                quarters: 4,
+                off_a_roads: true,
+                max_passes,
+            }
+        } else {
+            Rules {
+                left: 1,
+                right: 1,
+                straight: 0,
+                turns: max_passes,
+                quarters: max_passes.min(4),
+                off_a_roads: false,
+                max_passes,
+            }
+        }
+    }
+}
+
+fn count(r: &Route, t: Turn) -> usize {
+    r.junctions().iter().filter(|j| j.turn == t).count()
+}
+
+fn junction_turns(r: &Route) -> usize {
+    count(r, Turn::Left) + count(r, Turn::Right)
+}
+
+/// The roads a route drives (junction connectors too), one entry per stretch.
+fn road_runs<'m>(map: &'m Map, r: &Route) -> Vec<&'m str> {
+    let mut runs: Vec<&str> = Vec::new();
+    for &l in &r.lanes {
+        let road = map.lanes()[l].road.as_str();
+        if runs.last() != Some(&road) {
+            runs.push(road);
+        }
+    }
+    runs
+}
+
+fn non_junction_roads<'m>(map: &'m Map, r: &Route) -> BTreeSet<&'m str> {
+    r.lanes
+        .iter()
+        .map(|&l| &map.lanes()[l])
+        .filter(|l| !l.in_junction)
+        .map(|l| l.road.as_str())
+        .collect()
+}
+
+fn turns_of(r: &Route) -> String {
+    let t: Vec<String> = r
+        .junctions()
+        .iter()
+        .map(|j| format!("{}({:+.0})", j.turn, j.heading_change_deg))
+        .collect();
+    format!("[{}]", t.join(", "))
+}
+
+/// Every rule `file`'s routes break, as "file: route X: expected ..., found ...".
+fn violations(file: &str, map: &Arc<Map>, routes: &RouteSet) -> Vec<String> {
+    let rules = Rules::for_map(map);
+    let mut out = Vec::new();
+    let mut fail = |route: &str, what: String| out.push(format!("{file}: route {route}: {what}"));
+    let Some(a) = routes.get("A") else {
+        fail("A", "expected a route A, found none".into());
+        return out;
+    };
+
+    // Route A.
+    if a.category != RouteCategory::FullRoute {
+        fail(
+            "A",
+            format!("expected category Full Route, found {}", a.category),
+        );
+    }
+    if !(A_LEN_M.0..=A_LEN_M.1).contains(&a.length_m()) {
+        fail(
+            "A",
+            format!(
+                "expected {:.0}-{:.0} m, found {:.0} m",
+                A_LEN_M.0,
+                A_LEN_M.1,
+                a.length_m()
+            ),
+        );
+    }
+    let runs = road_runs(map, a);
+    let mut seen = BTreeSet::new();
+    for road in &runs {
+        if !seen.insert(*road) {
+            fail(
+                "A",
+                format!("expected to drive each road once, found road {road} twice"),
+            );
+        }
+    }
+    let (left, right, straight) = (
+        count(a, Turn::Left),
+        count(a, Turn::Right),
+        count(a, Turn::Straight),
+    );
+    if left < rules.left
+        || right < rules.right
+        || straight < rules.straight
+        || left + right < rules.turns
+    {
+        fail(
+            "A",
+            format!(
+                "expected at least {} left, {} right ({} in all) and {} straight junction passes, found {left}, {right} and {straight}: {}",
+                rules.left,
+                rules.right,
+                rules.turns,
+                rules.straight,
+                turns_of(a)
+            ),
+        );
+    }
+    // The reduced rules stand on this bound; a route beyond it would show it wrong.
+    if left + right + straight > rules.max_passes {
+        fail(
+            "A",
+            format!(
+                "expected at most {} junction passes (the map's junction arms), found {}",
+                rules.max_passes,
+                left + right + straight
+            ),
+        );
+    }
+
+    // B1..B4.
+    let mut quarters = 0;
+    for b in ["B1", "B2", "B3", "B4"] {
+        match routes.get(b) {
+            None => fail(b, "expected a quarter of A, found no such route".into()),
+            Some(r) if r.category != RouteCategory::TrainingSection => fail(
+                b,
+                format!("expected category Training Section, found {}", r.category),
+            ),
+            Some(r) => {
+                if junction_turns(r) > 0 {
+                    quarters += 1;
+                } else if rules.quarters == 4 {
+                    fail(
+                        b,
+                        format!("expected a junction turn, found {}", turns_of(r)),
+                    );
+                }
+            }
+        }
+    }
+    if quarters < rules.quarters {
+        fail(
+            "B1..B4",
+            format!(
+                "expected a junction turn in {} of them, found {quarters}",
+                rules.quarters
+            ),
+        );
+    }
+
+    // Test routes.
+    let a_roads = non_junction_roads(map, a);
+    let a_lanes: BTreeSet<usize> = a.lanes.iter().copied().collect();
+    let tests: Vec<&Route> = routes
+        .routes()
+        .iter()
+        .filter(|r| {
+            !matches!(
+                r.category,
+                RouteCategory::FullRoute | RouteCategory::TrainingSection
+            )
+        })
+        .collect();
+    if tests.len() < MIN_TEST_ROUTES {
+        fail(
+            "(tests)",
+            format!(
+                "expected at least {MIN_TEST_ROUTES} test routes, found {}",
+                tests.len()
+            ),
+        );
+    }
+    for r in &tests {
+        let n = &r.name;
+        if rules.off_a_roads {
+            let shared: Vec<&str> = non_junction_roads(map, r)
+                .intersection(&a_roads)
+                .copied()
+                .collect();
+            if !shared.is_empty() {
+                fail(n, format!("expected no road of A, found roads {shared:?}"));
+            }
+        }
+        let shared: Vec<String> = r
+            .lanes
+            .iter()
+            .filter(|l| a_lanes.contains(l) && !map.lanes()[**l].in_junction)
+            .map(|&l| format!("{}:{}", map.lanes()[l].road, map.lanes()[l].lane))
+            .collect();
+        if !shared.is_empty() {
+            fail(n, format!("expected no lane of A, found {shared:?}"));
+        }
+        let (jt, turns, dev) = (junction_turns(r), r.turns(), r.max_heading_deviation_deg());
+        let found = turns_of(r);
+        let wrong = match r.category {
+            RouteCategory::Straight if jt != 0 || turns != 0 || dev >= STRAIGHT_MAX_DEG => Some(format!(
+                "Straight: expected no junction turn, no turn and within {STRAIGHT_MAX_DEG} deg of the start heading, found junctions {found}, {turns} turns, {dev:.0} deg"
+            )),
+            RouteCategory::OneTurn if jt != 1 || turns != 1 => Some(format!(
+                "One-Turn: expected exactly one junction turn and no other turn, found junctions {found}, {turns} turns"
+            )),
+            RouteCategory::MultiTurn if jt < 2 => Some(format!(
+                "Multi-Turn: expected at least two junction turns, found {found}"
+            )),
+            _ => None,
+        };
+        if let Some(w) = wrong {
+            fail(n, w);
+        }
+    }
+
+    // The reference driver completes every route.
+    let mut env = common::env(map);
+    for r in routes.routes() {
+        let rep = sim::driver::drive(&mut env, r, 0);
+        if !(rep.success && rep.collisions == 0 && rep.lane_dev_m < MAX_DEV_M) {
+            fail(
+                &r.name,
+                format!(
+                    "expected the reference driver to reach the goal with no collision and lane deviation under {MAX_DEV_M} m, found {} after {} steps, {} collisions, {:.3} m",
+                    rep.termination, rep.steps, rep.collisions, rep.lane_dev_m
+                ),
+            );
+        }
+    }
+    out
+}
+
+fn check(file: &str) {
+    assert!(FILES.contains(&file));
+    // A missing town fails here (never skips): these files ship for it.
+    let map = Arc::new(sim::maps::load(file).unwrap_or_else(|e| panic!("{file}: {e}")));
+    let routes = RouteSet::default_for(&map).unwrap_or_else(|e| panic!("{file}: {e}"));
+    let v = violations(&format!("fixtures/routes/{file}.toml"), &map, &routes);
+    assert!(v.is_empty(), "{} violations:\n{}", v.len(), v.join("\n"));
+}
+
+#[test]
+fn default_routes_meet_the_rules() {
+    check("default");
+}
+
+#[test]
+fn town07_routes_meet_the_rules() {
+    check("town07");
+}
+
+#[test]
+fn town01_routes_meet_the_rules() {
+    check("town01");
+}
+
+#[test]
+fn town02_routes_meet_the_rules() {
+    check("town02");
+}
+
+#[test]
+fn every_map_with_a_route_file_is_checked() {
+    // A map that gains a route file must gain a test above.
+    for (name, _) in sim::maps::TOWNS.iter().chain([("default", "")].iter()) {
+        let map = sim::maps::load(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+        if RouteSet::default_for(&map).is_ok() {
+            assert!(
+                FILES.contains(name),
+                "{name} ships routes but is not in FILES"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_rules_catch_a_route_a_that_goes_straight_through() {
+    // The old default A: round the loop, straight through J3 and J2.
+    let map = Arc::new(Map::default_map());
+    let toml = r#"
+[[route]]
+name = "A"
+category = "Full Route"
+path = ["8:-1", "9:-1", "10:-1", "11:-1", "5:1", "4:1", "3:1", "2:1", "1:1"]
+
+[[route]]
+name = "D"
+category = "Straight"
+path = ["12:-1", "11:1"]
+"#;
+    let routes = RouteSet::from_str(toml, std::path::Path::new("x.toml"), &map).unwrap();
+    let v = violations("x.toml", &map, &routes).join("\n");
+    for expected in [
+        "route A: expected at least 1 left, 1 right (3 in all)",
+        "route B1: expected a quarter of A",
+        "expected at least 8 test routes, found 1",
+        "route D: Straight: expected no junction turn",
+    ] {
+        assert!(v.contains(expected), "missing {expected:?} in:\n{v}");
+    }
+}
