@@ -8,8 +8,17 @@
 //! Colours (RGB), in drawing order:
 //! - off road `(0, 0, 0)`, sidewalk/curb `(70, 70, 110)`, road `(128, 128, 128)`,
 //!   lane marking `(255, 255, 255)` (from the raster);
-//! - the route ahead, [`ROUTE_AHEAD_M`] of its centreline, `(0, 220, 0)`;
+//! - the route ahead, [`ROUTE_AHEAD_M`] of it, `(0, 220, 0)`: a band along
+//!   the route lane's centre, the lane's width less [`ROUTE_EDGE_MARGIN_M`] on
+//!   each side (so the lane markings stay visible beside it), at least
+//!   [`ROUTE_MIN_WIDTH_M`] wide;
 //! - the ego footprint `(230, 30, 30)`.
+//!
+//! Why a band and not the centreline: a one-pixel line is about 30 of the
+//! frame's 12,288 values, so an autoencoder trained with MSE drops it and the
+//! policy, on the frozen encoder's latents, never learns which exit a
+//! junction turn takes. CARLA's BEV renderers draw the route as wide as the
+//! lane for the same reason.
 
 use crate::map::{Raster, RASTER_M_PER_CELL};
 use crate::track::RoutePath;
@@ -22,6 +31,13 @@ pub const FRAME_BYTES: usize = BEV_SIZE * BEV_SIZE * 3;
 pub const BEV_M_PER_PX: f64 = 0.5;
 /// How much of the route ahead is drawn (m).
 pub const ROUTE_AHEAD_M: f64 = 20.0;
+/// The route band leaves this much of the lane free on each side (m).
+pub const ROUTE_EDGE_MARGIN_M: f64 = 0.5;
+/// The narrowest route band (m), for narrow lanes.
+pub const ROUTE_MIN_WIDTH_M: f64 = 1.5;
+/// Sample spacing of the band, along and across the route (m): half a
+/// pixel, so every pixel whose centre is inside the band gets a sample.
+const ROUTE_SAMPLE_M: f64 = BEV_M_PER_PX / 2.0;
 
 /// Colours by raster class byte (0 off road, 1 sidewalk, 2 road, 3 marking).
 pub const PALETTE: [[u8; 3]; 4] = [[0, 0, 0], [70, 70, 110], [128, 128, 128], [255, 255, 255]];
@@ -191,11 +207,17 @@ pub fn draw_overlays(
     ego: &[usize],
 ) {
     let (sn, cs) = yaw.sin_cos();
-    // One sample per pixel length: consecutive samples land in the same or
-    // an 8-connected pixel, so the line has no gaps.
-    path.walk(hint, s, ROUTE_AHEAD_M, BEV_M_PER_PX, |p| {
-        if let Some((r, c)) = pixel_of(pos, sn, cs, p) {
-            out[(r * BEV_SIZE + c) * 3..][..3].copy_from_slice(&ROUTE_RGB);
+    path.walk_with(hint, s, ROUTE_AHEAD_M, ROUTE_SAMPLE_M, |p, t, width| {
+        let half = ((width - 2.0 * ROUTE_EDGE_MARGIN_M).max(ROUTE_MIN_WIDTH_M)) / 2.0;
+        // Left normal of the travel direction.
+        let n = [-t[1], t[0]];
+        let k = (half / ROUTE_SAMPLE_M).floor() as i32;
+        for j in -k..=k {
+            let d = f64::from(j) * ROUTE_SAMPLE_M;
+            let q = [p[0] + n[0] * d, p[1] + n[1] * d];
+            if let Some((r, c)) = pixel_of(pos, sn, cs, q) {
+                out[(r * BEV_SIZE + c) * 3..][..3].copy_from_slice(&ROUTE_RGB);
+            }
         }
     });
     for &i in ego {

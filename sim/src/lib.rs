@@ -16,6 +16,10 @@
 //!   deterministic, with an exact [`EnvState`] snapshot;
 //! - [`driver`]: the reference pure-pursuit driver; [`picture`]: map and frame
 //!   PNGs; [`bench`](mod@bench): the steps-per-second figure for `reins bench`.
+//! - [`junction_outcome`]: what a driver did at each junction of a route
+//!   (route exit, other exit, left the road, stopped, not reached);
+//! - [`random_route`]: seeded random routes through the lane graph, for
+//!   training a generalist policy.
 //!
 //! Frames: [`bev`] documents the colours, the scale (0.5 m per pixel, 32 m
 //! across) and the layout (ego-centred, heading up).
@@ -40,9 +44,13 @@ pub mod driver;
 pub mod dynamics;
 pub mod env;
 pub mod error;
+pub mod junction;
+pub mod junction_outcome;
 pub mod map;
 pub mod maps;
 pub mod picture;
+pub mod picture_junction;
+pub mod random_route;
 pub mod reward;
 pub mod route;
 pub mod track;

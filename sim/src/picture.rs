@@ -185,3 +185,25 @@ pub fn write_png(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<(), SimError
         pic_err(path, e)
     })
 }
+
+/// BEV frames side by side, each scaled up `scale` times with a 2-pixel
+/// white gutter: `(width, height, rgb)`. What a policy saw, made big enough
+/// to look at.
+pub fn frame_strip(frames: &[&[u8; FRAME_BYTES]], scale: usize) -> (u32, u32, Vec<u8>) {
+    let side = BEV_SIZE * scale;
+    let gap = 2;
+    let w = frames.len() * (side + gap) + gap;
+    let h = side + 2 * gap;
+    let mut rgb = vec![255u8; w * h * 3];
+    for (i, f) in frames.iter().enumerate() {
+        let x0 = gap + i * (side + gap);
+        for y in 0..side {
+            for x in 0..side {
+                let src = ((y / scale) * BEV_SIZE + x / scale) * 3;
+                let dst = ((gap + y) * w + x0 + x) * 3;
+                rgb[dst..dst + 3].copy_from_slice(&f[src..src + 3]);
+            }
+        }
+    }
+    (w as u32, h as u32, rgb)
+}

@@ -155,6 +155,27 @@ impl RoutePath {
         turns
     }
 
+    /// The stretches of the path inside junctions, as arc-length intervals
+    /// `(s_in, s_out)` in driving order (a segment counts from the point
+    /// that starts it).
+    pub fn junction_spans(&self) -> Vec<(f64, f64)> {
+        let mut spans = Vec::new();
+        let mut start: Option<usize> = None;
+        for i in 0..self.points.len() {
+            // The last point starts no segment: it closes whatever is open.
+            let inside = i + 1 < self.points.len() && self.junction[i];
+            match (start, inside) {
+                (None, true) => start = Some(i),
+                (Some(a), false) => {
+                    spans.push((self.cum[a], self.cum[i]));
+                    start = None;
+                }
+                _ => {}
+            }
+        }
+        spans
+    }
+
     /// The largest angle between the heading anywhere on the path and its
     /// heading at the start (rad): small for a straight route, even a long one.
     pub fn max_heading_deviation(&self) -> f64 {
@@ -168,6 +189,19 @@ impl RoutePath {
     /// Calls `f` with points every `step` metres from `s` for `ahead` metres,
     /// walking from segment `hint` (no search).
     pub fn walk(&self, hint: usize, s: f64, ahead: f64, step: f64, mut f: impl FnMut([f64; 2])) {
+        self.walk_with(hint, s, ahead, step, |p, _, _| f(p));
+    }
+
+    /// Like [`RoutePath::walk`], also handing `f` the unit tangent and the
+    /// lane width at each sample.
+    pub fn walk_with(
+        &self,
+        hint: usize,
+        s: f64,
+        ahead: f64,
+        step: f64,
+        mut f: impl FnMut([f64; 2], [f64; 2], f64),
+    ) {
         let mut i = hint.min(self.points.len() - 2);
         let end = (s + ahead).min(self.length());
         let mut at = s.max(0.0);
@@ -175,11 +209,12 @@ impl RoutePath {
             while i + 2 < self.points.len() && self.cum[i + 1] < at {
                 i += 1;
             }
-            f(lerp2(
-                self.points[i],
-                self.points[i + 1],
-                self.local_t(i, at),
-            ));
+            let t = self.local_t(i, at);
+            f(
+                lerp2(self.points[i], self.points[i + 1], t),
+                norm(lerp2(self.tangents[i], self.tangents[i + 1], t)),
+                self.widths[i] + (self.widths[i + 1] - self.widths[i]) * t,
+            );
             at += step;
         }
     }
@@ -272,9 +307,12 @@ struct RoutePathParts {
 
 impl Builder {
     fn push(&mut self, pt: [f64; 2], tan: [f64; 2], w: f64, junction: bool, group: u32) {
-        // Consecutive lanes share their joint point; keep one.
+        // Consecutive lanes share their joint point; keep one. The segment starting there
+        // belongs to the new lane, so the point takes its junction flag and road group.
         if let Some(&last) = self.p.points.last() {
             if dist(last, pt) < 1e-3 {
+                *self.p.junction.last_mut().expect("parallel to points") = junction;
+                *self.p.group.last_mut().expect("parallel to points") = group;
                 return;
             }
         }

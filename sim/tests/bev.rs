@@ -79,26 +79,46 @@ fn frame_is_ego_centred_heading_up_with_the_route_ahead() {
 }
 
 #[test]
-fn scalars_are_normalised_as_the_spec_says() {
+fn scalars_are_normalised_with_signed_offset_and_heading() {
     let map = common::default_map();
     let routes = common::routes(&map);
     let mut env = common::env(&map);
     let route = routes.get("I").unwrap();
     env.reset(route, 0);
     let mut seen_steer = false;
+    let (mut seen_left, mut seen_right) = (false, false);
     sim::driver::drive_with(&mut env, route, 0, |s| {
         let [thr, v, steer, off, head] = s.obs.scalars;
         assert!((0.0..=1.0).contains(&thr) && (0.0..=1.0).contains(&v));
         assert!(
             (-1.0..=1.0).contains(&steer)
-                && (0.0..=1.0).contains(&off)
-                && (0.0..=1.0).contains(&head)
+                && (-1.0..=1.0).contains(&off)
+                && (-1.0..=1.0).contains(&head)
         );
         assert!((v - s.info.speed_kmh / 50.0).abs() < 1e-6);
-        assert!((off - (s.info.lane_offset_m.abs() / 3.0).min(1.0)).abs() < 1e-6);
-        assert!((head - s.info.heading_err_rad.abs() / std::f32::consts::PI).abs() < 1e-6);
+        assert!((off - (s.info.lane_offset_m / 3.0).clamp(-1.0, 1.0)).abs() < 1e-6);
+        assert!((head - s.info.heading_err_rad / std::f32::consts::PI).abs() < 1e-6);
         // Route I turns right at J2: the steer scalar goes positive.
         seen_steer |= steer > 0.2;
+        seen_left |= off > 0.005;
+        seen_right |= off < -0.005;
     });
     assert!(seen_steer);
+    assert!(seen_left && seen_right, "the offset keeps its sign");
+}
+
+#[test]
+fn route_band_is_as_wide_as_the_lane_less_its_margins() {
+    let map = common::default_map();
+    let routes = common::routes(&map);
+    let mut env = common::env(&map);
+    // Route D: north up the middle road, a 3.5 m lane: a band of 2.5 m = 5 pixels.
+    let obs = env.reset(routes.get("D").unwrap(), 0);
+    let f = &obs.frame;
+    for r in [2, 8, 16, 24] {
+        let green = (0..BEV_SIZE).filter(|&c| px(f, r, c) == ROUTE_RGB).count();
+        assert!((4..=6).contains(&green), "row {r}: {green} route pixels");
+    }
+    // The centre marking beside the band stays visible.
+    assert!((0..20).any(|r| (26..31).any(|c| px(f, r, c) == [255, 255, 255])));
 }

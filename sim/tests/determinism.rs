@@ -15,7 +15,7 @@ use std::sync::Arc;
 
 use sim::{Command, Env, EnvConfig, Map, Step, VehicleParams};
 
-const PINNED: u64 = 0xb52f_e42f_0fc6_9920;
+const PINNED: u64 = 0x29f2_3532_bbc5_e03e;
 
 struct Fnv(u64);
 impl Fnv {

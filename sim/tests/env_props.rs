@@ -21,7 +21,7 @@ proptest! {
             let s = env.step(Command { steer, throttle });
             let [thr, v, st, off, head] = s.obs.scalars;
             prop_assert!((0.0..=1.0).contains(&thr) && (0.0..=1.0).contains(&v));
-            prop_assert!((-1.0..=1.0).contains(&st) && (0.0..=1.0).contains(&off) && (0.0..=1.0).contains(&head));
+            prop_assert!((-1.0..=1.0).contains(&st) && (-1.0..=1.0).contains(&off) && (-1.0..=1.0).contains(&head));
             let r = s.reward;
             for t in [r.lane, r.heading, r.speed, r.lane_invasion, r.goal_progress, r.goal_bonus, r.total] {
                 prop_assert!(t.is_finite());

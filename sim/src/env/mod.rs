@@ -336,12 +336,15 @@ impl Env {
             v.yaw,
             &self.ego_px,
         );
-        let heading_err = wrap(v.yaw - proj.heading).abs();
+        let heading_err = wrap(v.yaw - proj.heading);
+        // Offset and heading keep their sign (+ left): SPEC §2 gives their
+        // magnitudes only, which leaves a policy unable to tell which way to
+        // correct from the scalars.
         let scalars = [
             v.throttle as f32,
             ((v.speed * 3.6) as f32 / self.cfg.max_speed_kmh).clamp(0.0, 1.0),
             v.steer as f32,
-            (proj.offset.abs() / 3.0).min(1.0) as f32,
+            (proj.offset / 3.0).clamp(-1.0, 1.0) as f32,
             (heading_err / std::f64::consts::PI) as f32,
         ];
         Observation { frame, scalars }

@@ -70,9 +70,10 @@ pub struct Command {
 pub struct Observation {
     /// The BEV frame, 64x64x3 HWC RGB8.
     pub frame: Frame,
-    /// In order (SPEC §2): throttle in `[0, 1]`; speed / max speed in
-    /// `[0, 1]`; steer in `[-1, 1]`; |lane offset| / 3 m clipped to `[0, 1]`;
-    /// |heading error| / pi in `[0, 1]`.
+    /// In SPEC §2's order: throttle in `[0, 1]`; speed / max speed in
+    /// `[0, 1]`; steer in `[-1, 1]`; lane offset / 3 m clipped to `[-1, 1]`;
+    /// heading error (car minus road) / pi in `[-1, 1]`. The last two are
+    /// signed, + left (the paper uses their magnitudes).
     pub scalars: [f32; 5],
 }
 

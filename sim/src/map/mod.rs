@@ -179,9 +179,29 @@ pub(crate) fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
 
+/// A successor link is kept only where the lanes meet within this (m): the
+/// importer can link a connector to a lane that starts tens of metres away
+/// (Town02's connector 294 lane 1 to road 6, 42.7 m off, where a zero-length
+/// first lane section confuses it), and a route through such a link would
+/// jump across the map.
+pub const JOIN_M: f64 = 0.5;
+
 /// Turns xodr's lanes (stored in geometry direction) into travel-direction
-/// lanes with successor indices.
+/// lanes with successor indices; links whose lanes do not meet are dropped.
 fn bake_lanes(net: &xodr::RoadNetwork) -> Vec<MapLane> {
+    let mut lanes = bake_lanes_raw(net);
+    let ends: Vec<Option<[f64; 2]>> = lanes.iter().map(|l| l.points.last().copied()).collect();
+    let starts: Vec<Option<[f64; 2]>> = lanes.iter().map(|l| l.points.first().copied()).collect();
+    for (i, l) in lanes.iter_mut().enumerate() {
+        l.successors.retain(|&s| match (ends[i], starts[s]) {
+            (Some(p), Some(q)) => dist(p, q) <= JOIN_M,
+            _ => false,
+        });
+    }
+    lanes
+}
+
+fn bake_lanes_raw(net: &xodr::RoadNetwork) -> Vec<MapLane> {
     let index_of: std::collections::BTreeMap<usize, usize> = net
         .lanes()
         .iter()
