@@ -226,6 +226,11 @@ fn validate_specs(h: &Header<'_>) -> Result<(), FormatError> {
         }
         seen[k as usize] = true;
     }
+    if o.features & !crate::obs_features::ALL != 0 {
+        return Err(FormatError::BadObservation {
+            reason: "observation features hold bits this version does not define",
+        });
+    }
     let a = &h.action_space;
     if a.steer_count == 0 || a.actions != a.steer_count as u16 * 2 || a.actions > 64 {
         return Err(FormatError::BadActionSpace {

@@ -31,8 +31,9 @@ pub use types::*;
 pub const MAGIC: [u8; 4] = *b"RPOL";
 /// The wire format version this build reads and writes. Any change to the layout bumps it.
 /// Version 2 added int16 activations (`DType::I16`, 16-bit clamp bounds, the interpolated
-/// int16 lookup table); version 1 files are refused with a message to re-export.
-pub const FORMAT_VERSION: u16 = 2;
+/// int16 lookup table); version 3 the observation's `features` byte (route band, signed
+/// scalars). Older files are refused with a message to re-export.
+pub const FORMAT_VERSION: u16 = 3;
 
 const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 

@@ -41,6 +41,23 @@ pub struct ObservationSpec {
     pub scalar_count: u8,
     /// The scalars' order, as [`ScalarKind`] ids.
     pub scalar_order: [u8; 5],
+    /// How the observation departs from the paper's, as [`obs_features`] bits. The runtime
+    /// does not read it (the caller builds observations); callers check it against what
+    /// their simulator or sensors produce.
+    pub features: u8,
+}
+
+/// Bits of [`ObservationSpec::features`]. A policy only works on observations built the way
+/// it was trained on.
+pub mod obs_features {
+    /// The route is drawn as a band about as wide as its lane (the paper: not specified; the
+    /// pre-v3 observation drew its centreline one pixel wide).
+    pub const ROUTE_BAND: u8 = 1;
+    /// The lane offset and heading scalars keep their sign (+ left, in [-1, 1]); the paper
+    /// gives their magnitudes in [0, 1].
+    pub const SIGNED_SCALARS: u8 = 2;
+    /// Every bit this version defines.
+    pub const ALL: u8 = ROUTE_BAND | SIGNED_SCALARS;
 }
 
 /// The five scalars of SPEC §2, by id.

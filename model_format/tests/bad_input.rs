@@ -272,6 +272,43 @@ fn wrong_mac_count_is_refused() {
 }
 
 #[test]
+fn observation_feature_bits_this_version_does_not_define_are_refused() {
+    let (_, h, tensors) = mini_file();
+    let m = Mini::new();
+    assert_eq!(h.observation.features, obs_features::ALL);
+    let mut o = h.observation;
+    o.features = obs_features::ALL | 0x80;
+    let b = encode_unchecked(
+        &Header {
+            observation: o,
+            ..h
+        },
+        &tensors,
+        &m.ops(),
+    )
+    .unwrap();
+    assert!(matches!(
+        PolicyFile::parse(&b).unwrap_err(),
+        FormatError::BadObservation { .. }
+    ));
+    // The paper's own observation (no feature bit) is a valid file.
+    o.features = 0;
+    let b = encode_unchecked(
+        &Header {
+            observation: o,
+            ..h
+        },
+        &tensors,
+        &m.ops(),
+    )
+    .unwrap();
+    assert_eq!(
+        PolicyFile::parse(&b).unwrap().header.observation.features,
+        0
+    );
+}
+
+#[test]
 fn encoder_reading_scalars_is_refused() {
     let (_, h, tensors) = mini_file();
     let m = Mini::new();

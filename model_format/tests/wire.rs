@@ -34,7 +34,7 @@ fn lut_op_record_bytes() {
 #[test]
 fn file_prefix_and_trailer() {
     let g = include_bytes!("../../fixtures/golden/tiny-rel-0.5.rpol");
-    assert_eq!(&g[..6], b"RPOL\x02\x00");
+    assert_eq!(&g[..6], b"RPOL\x03\x00");
     let n = g.len();
     assert_eq!(
         u32::from_le_bytes(g[n - 4..].try_into().unwrap()),
