@@ -1,8 +1,14 @@
 //! Autoencoder pretraining of the encoder (SPEC §3): frames from the reference driver with
 //! steering noise on the training routes, the encoder plus the paper's decoder (Dense ->
 //! unflatten -> 4 x ConvTranspose 3x3 s2, BN + ReLU, Sigmoid last; widths scaled per preset),
-//! MSE, Adam. Writes the loss curve (CSV + PNG), frames beside reconstructions (PNG) and the
-//! encoder.
+//! MSE with route pixels weighted, Adam. Writes the loss curve (CSV + PNG), frames beside
+//! reconstructions (PNG) and the encoder.
+//!
+//! Route recall: the share of a frame's route pixels whose reconstruction is still nearest the
+//! route colour (of the BEV palette). The encoder is frozen for PPO, so whatever the
+//! reconstructions lose the policy never receives; the route band is a few hundred of 12,288
+//! values, and plain MSE lets it fade into the road, so its pixels weigh
+//! [`AeConfig::route_weight`] times the others in the loss.
 
 use crate::arch::ArchSpec;
 use crate::envs::{EnvFactory, FRAME_LEN};
@@ -32,7 +38,17 @@ pub struct AeConfig {
     pub lr: f64,
     /// Standard deviation-like amplitude of the steering noise added to the driver.
     pub steer_noise: f32,
+    /// Weight of route pixels in the loss (others weigh 1).
+    #[serde(default = "default_route_weight")]
+    pub route_weight: f32,
 }
+
+fn default_route_weight() -> f32 {
+    ROUTE_WEIGHT
+}
+
+/// Route pixels' weight in the loss: chosen by measured route recall on held-out frames.
+pub const ROUTE_WEIGHT: f32 = 10.0;
 
 impl AeConfig {
     pub fn for_preset(preset: &str) -> AeConfig {
@@ -44,6 +60,7 @@ impl AeConfig {
                 batch: 64,
                 lr: 1e-3,
                 steer_noise: 0.3,
+                route_weight: ROUTE_WEIGHT,
             },
             "small" => AeConfig {
                 frames: 8_000,
@@ -52,6 +69,7 @@ impl AeConfig {
                 batch: 64,
                 lr: 1e-3,
                 steer_noise: 0.3,
+                route_weight: ROUTE_WEIGHT,
             },
             _ => AeConfig {
                 frames: 200,
@@ -60,6 +78,7 @@ impl AeConfig {
                 batch: 16,
                 lr: 1e-3,
                 steer_noise: 0.3,
+                route_weight: ROUTE_WEIGHT,
             },
         }
     }
@@ -194,12 +213,119 @@ fn mse(recon: Tensor<4>, target: Tensor<4>) -> Tensor<1> {
         .mean()
 }
 
+/// [`mse`] with every value weighted by `weights` (same shape).
+fn weighted_mse(recon: Tensor<4>, target: Tensor<4>, weights: Tensor<4>) -> Tensor<1> {
+    let [b, c, h, w] = recon.dims();
+    ((recon - target).square() * weights)
+        .reshape([b, c * h * w])
+        .mean_dim(1)
+        .mean()
+}
+
+fn is_route(px: &[u8]) -> bool {
+    px == sim::bev::ROUTE_RGB
+}
+
+/// Loss weights `[B, 3, 64, 64]`: `route_weight` on route pixels, 1 elsewhere.
+fn route_weights(frames: &[&[u8]], route_weight: f32, dev: &Device) -> Tensor<4> {
+    let mut v = Vec::with_capacity(frames.len() * FRAME_LEN);
+    for f in frames {
+        for px in f.chunks_exact(3) {
+            let w = if is_route(px) { route_weight } else { 1.0 };
+            v.extend([w; 3]);
+        }
+    }
+    Tensor::<4>::from_data(TensorData::new(v, [frames.len(), 64, 64, 3]), dev).permute([0, 3, 1, 2])
+}
+
+/// The colours a BEV frame is drawn in (`sim::bev`): raster classes, route, ego.
+const FRAME_COLOURS: [[u8; 3]; 6] = [
+    sim::bev::PALETTE[0],
+    sim::bev::PALETTE[1],
+    sim::bev::PALETTE[2],
+    sim::bev::PALETTE[3],
+    sim::bev::ROUTE_RGB,
+    sim::bev::EGO_RGB,
+];
+
+/// Index into [`FRAME_COLOURS`] of the colour nearest `rgb` (values in [0, 1]).
+fn nearest_colour(rgb: [f32; 3]) -> usize {
+    let d = |c: &[u8; 3]| -> f32 {
+        (0..3)
+            .map(|k| (rgb[k] * 255.0 - f32::from(c[k])).powi(2))
+            .sum()
+    };
+    (0..FRAME_COLOURS.len())
+        .min_by(|&a, &b| d(&FRAME_COLOURS[a]).total_cmp(&d(&FRAME_COLOURS[b])))
+        .expect("non-empty palette")
+}
+
+/// How many route pixels the reconstructions keep.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RouteRecall {
+    /// Route pixels in the input frames.
+    pub route_px: u64,
+    /// Of those, reconstructed nearest the route colour.
+    pub kept: u64,
+}
+
+impl RouteRecall {
+    /// `kept / route_px` (1 when there is no route pixel).
+    pub fn recall(&self) -> f64 {
+        if self.route_px == 0 {
+            1.0
+        } else {
+            self.kept as f64 / self.route_px as f64
+        }
+    }
+
+    fn add(&mut self, frame: &[u8], recon_hwc: &[f32]) {
+        for (px, r) in frame.chunks_exact(3).zip(recon_hwc.chunks_exact(3)) {
+            if is_route(px) {
+                self.route_px += 1;
+                if nearest_colour([r[0], r[1], r[2]]) == 4 {
+                    self.kept += 1;
+                }
+            }
+        }
+    }
+}
+
+/// Reconstructions of `frames` as HWC floats, one `FRAME_LEN` block per frame.
+fn reconstruct(model: &Autoencoder, frames: &[&[u8]]) -> Vec<f32> {
+    let m = model.valid();
+    let dev = crate::nn::infer_device();
+    let mut out = Vec::with_capacity(frames.len() * FRAME_LEN);
+    for chunk in frames.chunks(64) {
+        let x = frames_to_tensor(chunk, [64, 64, 3], &dev);
+        out.extend(to_vec(
+            m.decoder
+                .forward(m.encoder.forward(x))
+                .permute([0, 2, 3, 1]),
+        ));
+    }
+    out
+}
+
+/// Route recall of `model` on `frames`.
+pub fn route_recall(model: &Autoencoder, frames: &[&[u8; FRAME_LEN]]) -> RouteRecall {
+    let refs: Vec<&[u8]> = frames.iter().map(|f| f.as_slice()).collect();
+    let recon = reconstruct(model, &refs);
+    let mut rr = RouteRecall::default();
+    for (f, r) in refs.iter().zip(recon.chunks_exact(FRAME_LEN)) {
+        rr.add(f, r);
+    }
+    rr
+}
+
 pub struct PretrainReport {
     /// The trained pair in eval mode; the encoder is what PPO uses.
     pub model: Autoencoder,
     /// (step, training minibatch loss).
     pub curve: Vec<(usize, f32)>,
     pub val_loss: f32,
+    /// Route recall on the held-out frames.
+    pub val_route_recall: RouteRecall,
     /// A few held-out frames, for the reconstruction picture.
     pub held_out: Vec<Box<[u8; FRAME_LEN]>>,
 }
@@ -253,7 +379,12 @@ pub fn pretrain(
             pos += 1;
         }
         let x = frames_to_tensor(&batch, [64, 64, 3], &dev);
-        let loss = mse(model.decoder.forward(model.encoder.forward(x.clone())), x);
+        let wts = route_weights(&batch, cfg.route_weight, &dev);
+        let loss = weighted_mse(
+            model.decoder.forward(model.encoder.forward(x.clone())),
+            x,
+            wts,
+        );
         let l = to_vec(loss.clone().detach())[0];
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(cfg.lr, model, grads);
@@ -261,11 +392,24 @@ pub fn pretrain(
         on_step(step, l);
     }
     let val_loss = eval_loss(&model, &val);
+    let val_owned: Vec<Box<[u8; FRAME_LEN]>> = val.iter().map(|f| Box::new(**f)).collect();
+    let val_route_recall = route_recall(&model, &val);
+    // The picture shows frames with route on them where there are some.
+    let mut shown: Vec<Box<[u8; FRAME_LEN]>> = val_owned
+        .iter()
+        .filter(|f| f.chunks_exact(3).any(is_route))
+        .take(8)
+        .cloned()
+        .collect();
+    if shown.len() < 8 {
+        shown.extend(val_owned.iter().take(8 - shown.len()).cloned());
+    }
     PretrainReport {
         model: model.valid(),
         curve,
         val_loss,
-        held_out: val.iter().take(8).map(|f| Box::new(**f)).collect(),
+        val_route_recall,
+        held_out: shown,
     }
 }
 
@@ -283,32 +427,36 @@ pub fn eval_loss(model: &Autoencoder, frames: &[&[u8; FRAME_LEN]]) -> f32 {
     (sum / frames.len().max(1) as f64) as f32
 }
 
-/// Writes `frames` (top row) beside their reconstructions (bottom row) as a PNG.
+/// Writes `frames` (top row) above their reconstructions (middle row) and what became of the
+/// route (bottom row: green where the reconstruction keeps a route pixel, magenta where it loses
+/// it, the frame dimmed elsewhere) as a PNG.
 pub fn write_reconstructions(
     path: &Path,
     model: &Autoencoder,
     frames: &[&[u8]],
 ) -> std::io::Result<()> {
-    let m = model.valid();
-    let dev = crate::nn::infer_device();
-    let x = frames_to_tensor(frames, [64, 64, 3], &dev);
-    let r = to_vec(
-        m.decoder
-            .forward(m.encoder.forward(x))
-            .permute([0, 2, 3, 1]),
-    );
+    let r = reconstruct(model, frames);
     let n = frames.len();
-    let (w, h) = (n * 66, 2 * 66);
+    let (w, h) = (n * 66, 3 * 66);
     let mut img = vec![255u8; w * h * 3];
     for (i, f) in frames.iter().enumerate() {
+        let rec = &r[i * FRAME_LEN..(i + 1) * FRAME_LEN];
         for y in 0..64 {
             for xx in 0..64 {
+                let src = (y * 64 + xx) * 3;
+                let at = |row: usize| ((row * 66 + 1 + y) * w + i * 66 + 1 + xx) * 3;
+                let rgb = [rec[src], rec[src + 1], rec[src + 2]];
+                let route = is_route(&f[src..src + 3]);
+                let kept = nearest_colour(rgb) == 4;
+                let fate = match (route, kept) {
+                    (true, true) => [0, 220, 0],
+                    (true, false) => [230, 0, 230],
+                    _ => [f[src] / 3, f[src + 1] / 3, f[src + 2] / 3],
+                };
                 for c in 0..3 {
-                    let src = (y * 64 + xx) * 3 + c;
-                    img[((1 + y) * w + i * 66 + 1 + xx) * 3 + c] = f[src];
-                    let v = r[i * FRAME_LEN + src];
-                    img[((67 + y) * w + i * 66 + 1 + xx) * 3 + c] =
-                        (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+                    img[at(0) + c] = f[src + c];
+                    img[at(1) + c] = (rgb[c].clamp(0.0, 1.0) * 255.0).round() as u8;
+                    img[at(2) + c] = fate[c];
                 }
             }
         }
@@ -335,6 +483,40 @@ mod tests {
     use crate::envs::{DrivingEnv, ToyLane};
 
     #[test]
+    fn route_recall_counts_route_pixels_reconstructed_nearest_the_route_colour() {
+        let road = sim::bev::PALETTE[2];
+        let route = sim::bev::ROUTE_RGB;
+        // Four pixels: route, route, road, route.
+        let frame: Vec<u8> = [route, route, road, route].concat();
+        let f = |c: [u8; 3]| c.map(|v| f32::from(v) / 255.0);
+        // Route kept; route faded (kept only if still nearest green); a road pixel (not
+        // counted); route lost to the road.
+        let faded = [0.3, 0.7, 0.3];
+        let recon: Vec<f32> = [f(route), faded, f(road), f(road)].concat();
+        let mut rr = RouteRecall::default();
+        rr.add(&frame, &recon);
+        assert_eq!(rr.route_px, 3);
+        assert_eq!(rr.kept, 1 + u64::from(nearest_colour(faded) == 4));
+        assert_eq!(nearest_colour(f(road)), 2);
+        assert!(rr.recall() < 1.0);
+        assert_eq!(
+            RouteRecall::default().recall(),
+            1.0,
+            "no route pixel: nothing lost"
+        );
+    }
+
+    #[test]
+    fn route_pixels_weigh_more_in_the_loss() {
+        let dev = crate::nn::infer_device();
+        let mut frame = vec![0u8; FRAME_LEN];
+        frame[..3].copy_from_slice(&sim::bev::ROUTE_RGB);
+        let w = to_vec(route_weights(&[&frame], 10.0, &dev).permute([0, 2, 3, 1]));
+        assert_eq!(&w[..6], &[10.0, 10.0, 10.0, 1.0, 1.0, 1.0]);
+        assert_eq!(w.iter().filter(|&&x| x == 10.0).count(), 3);
+    }
+
+    #[test]
     fn decoder_restores_the_frame_size_and_training_lowers_the_loss() {
         let arch = ArchSpec::tiny();
         let factory = |_i: usize| -> Box<dyn DrivingEnv> { Box::new(ToyLane::default()) };
@@ -345,6 +527,7 @@ mod tests {
             batch: 16,
             lr: 3e-3,
             steer_noise: 0.3,
+            route_weight: ROUTE_WEIGHT,
         };
         let frames = collect_frames(&factory, &cfg, 1);
         assert_eq!(frames.len(), 64);

@@ -12,7 +12,8 @@ pub const FRAME_LEN: usize = 64 * 64 * 3;
 #[derive(Clone, Debug, PartialEq)]
 pub struct Obs {
     pub frame: Box<[u8; FRAME_LEN]>,
-    /// SPEC §2: throttle, speed, steer, lane offset, heading (normalised).
+    /// SPEC §2: throttle, speed, steer, lane offset, heading (normalised; offset and heading
+    /// signed, see `sim::Observation`).
     pub scalars: [f32; 5],
 }
 
@@ -98,8 +99,8 @@ impl ToyLane {
                 self.throttle,
                 self.throttle,
                 self.steer,
-                (self.offset.abs() / 3.0).min(1.0),
-                (self.heading.abs() / std::f32::consts::PI).min(1.0),
+                (self.offset / 3.0).clamp(-1.0, 1.0),
+                (self.heading / std::f32::consts::PI).clamp(-1.0, 1.0),
             ],
         }
     }

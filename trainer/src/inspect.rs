@@ -51,6 +51,12 @@ pub fn describe(bytes: &[u8]) -> Result<String, FormatError> {
         o.frame_channels,
         order.join(", ")
     );
+    let _ = writeln!(
+        s,
+        "obs features   {:#04x}: {}",
+        o.features,
+        crate::obs_check::describe(o.features)
+    );
     let a = &h.action_space;
     let _ = writeln!(
         s,

@@ -12,7 +12,8 @@ use trainer::nn::Encoder;
 
 /// Collect BEV frames with the reference driver plus steering noise on B1..B4, train the
 /// encoder/decoder of SPEC §3 with MSE and save the encoder, the loss curve (CSV + PNG) and a
-/// picture of frames beside their reconstructions.
+/// picture of frames beside their reconstructions. Prints the route recall (the share of route
+/// pixels the reconstructions keep) on held-out frames.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Network preset: paper, small or tiny.
@@ -24,11 +25,19 @@ pub struct Args {
     /// Training steps (minibatches of 64) [default per preset: paper 3000, small 1500, tiny 6].
     #[arg(long)]
     pub steps: Option<usize>,
+    /// Weight of route pixels in the loss [default: 10].
+    #[arg(long)]
+    pub route_weight: Option<f32>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Map: default, a town name or an .xodr path.
+    /// Map: default, a town name or an .xodr path; with `--routes random`, a comma-separated
+    /// list.
     #[arg(long)]
     pub map: Option<String>,
+    /// Where the frames come from: `paper` (B1..B4) or `random` (random routes, as
+    /// `reins train --routes random` trains on).
+    #[arg(long, default_value = "paper", value_parser = ["paper", "random"])]
+    pub routes: String,
     /// Environment: sim (the simulator) or toy (a tiny test task).
     #[arg(long, default_value = "sim")]
     pub env: String,
@@ -55,7 +64,13 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if let Some(s) = a.steps {
         cfg.steps = s;
     }
-    let factory = trainer::envs_select::factory(&a.env, a.map.as_deref())?;
+    if let Some(w) = a.route_weight {
+        cfg.route_weight = w;
+    }
+    let factory = trainer::envs_select::factory(
+        &trainer::envs_select::family(&a.env, &a.routes)?,
+        a.map.as_deref(),
+    )?;
     pretrain_into(&arch, &cfg, &*factory, a.seed, &a.out, true)?;
     Ok(ExitCode::SUCCESS)
 }
@@ -94,9 +109,21 @@ pub fn pretrain_into(
     });
     bar.finish();
     tracing::info!(
-        "autoencoder: final train mse {:.5}, held-out mse {:.5}",
+        "autoencoder: final train loss {:.5}, held-out mse {:.5}",
         rep.curve.last().map(|c| c.1).unwrap_or(f32::NAN),
         rep.val_loss
+    );
+    let rr = rep.val_route_recall;
+    println!(
+        "route recall on held-out frames: {:.1} % ({} of {} route pixels kept){}",
+        100.0 * rr.recall(),
+        rr.kept,
+        rr.route_px,
+        if rr.recall() < 0.9 {
+            "  -- below 90 %: the policy will not see the route well; train longer (--steps)"
+        } else {
+            ""
+        }
     );
 
     let mut csv = String::from("step,mse\n");
@@ -112,9 +139,9 @@ pub fn pretrain_into(
         .collect();
     trainer::train_log::plot_lines(
         &out.join("ae_loss.png"),
-        "autoencoder MSE",
+        "autoencoder loss (route-weighted MSE)",
         "step",
-        "mse",
+        "loss",
         &[("train", pts)],
     )
     .map_err(anyhow::Error::msg)?;
@@ -135,6 +162,8 @@ pub fn pretrain_into(
         "frames": frames.len(),
         "final_train_mse": rep.curve.last().map(|c| c.1),
         "held_out_mse": rep.val_loss,
+        "held_out_route_recall": rr.recall(),
+        "held_out_route_px": rr.route_px,
         "seconds": t0.elapsed().as_secs_f64(),
     });
     let p = out.join("ae.json");

@@ -126,8 +126,8 @@ pub fn calibrate_with(net: &FloatNet, episodes: &[CalibEpisode], method: RangeMe
 }
 
 /// The activation type an export uses unless told otherwise: int16 (int8 weights), which
-/// keeps the trained policy's choices where int8 activations round near-ties away (issue 5,
-/// runs/rel-0.5: int8 activations agreed with the float network on 95 % of held-out steps,
+/// keeps the trained policy's choices where int8 activations round near-ties away (on a
+/// trained small Rel-0.5 run: int8 activations agreed with the float network on 95 % of held-out steps,
 /// int16 on 99.5 %, both with GPTQ weights).
 pub const DEFAULT_ACTIVATIONS: DType = DType::I16;
 
@@ -227,6 +227,7 @@ pub fn export_policy_with(
             stack: net.arch.stack,
             scalar_count: 5,
             scalar_order: [0, 1, 2, 3, 4],
+            features: model_format::obs_features::ALL,
         },
         action_space: ActionSpaceSpec {
             config: config.id(),

@@ -51,6 +51,12 @@ pub enum RunError {
         #[source]
         source: runtime::Error,
     },
+    #[error("{}: {source}", file.display())]
+    Observation {
+        file: PathBuf,
+        #[source]
+        source: crate::obs_check::ObservationMismatch,
+    },
     #[error("--hz must be a positive finite rate, found {hz}")]
     BadRate { hz: f64 },
     #[error(transparent)]
@@ -73,6 +79,12 @@ pub fn run_session(
     };
     let mut arena = vec![0u8; Policy::arena_bytes(&spec.policy).map_err(perr)?];
     let mut policy = Policy::new(&spec.policy, &mut arena).map_err(perr)?;
+    crate::obs_check::check(policy.file().header.observation.features).map_err(|source| {
+        RunError::Observation {
+            file: spec.policy_path.clone(),
+            source,
+        }
+    })?;
     let (crc, len, label) = {
         let f = policy.file();
         (f.crc, f.len, f.header.provenance.label.to_string())
