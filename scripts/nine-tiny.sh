@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 5's "done when": `reins train --config <label> --preset tiny --steps 4096` for each of
+# Every action space trains: `reins train --config <label> --preset tiny --steps 4096` for each of
 # the nine action spaces on the simulator (default map). Prints one summary line per label
 # and fails if any run fails. Runs land in runs/nine-tiny/<label>/ (removed first).
 #   REINS=path/to/reins   the binary (default: build the dev profile)

@@ -95,7 +95,7 @@ pub enum SimError {
         reason: String,
     },
     /// No routes file ships for this map (pass one).
-    #[error("no routes file ships for map {map:?} (the project has routes for: default, town07); pass a routes TOML")]
+    #[error("no routes file ships for map {map:?} (the project has routes for: default, town01, town02, town07); pass a routes TOML")]
     NoRoutes {
         /// The map's name.
         map: String,

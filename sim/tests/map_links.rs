@@ -27,5 +27,9 @@ fn town02_connector_294_does_not_link_to_a_lane_42_m_away() {
     // The links that do meet survive: most lanes of the town (all but sidewalks and
     // dead ends) still lead somewhere.
     let linked = lanes.iter().filter(|l| !l.successors.is_empty()).count();
-    assert!(linked * 10 > lanes.len() * 8, "{linked} of {} lanes linked", lanes.len());
+    assert!(
+        linked * 10 > lanes.len() * 8,
+        "{linked} of {} lanes linked",
+        lanes.len()
+    );
 }

@@ -1,4 +1,4 @@
-//! End to end (issue 6): train the `tiny` preset briefly with masked PPO on the simulator,
+//! End to end: train the `tiny` preset briefly with masked PPO on the simulator,
 //! export it to an integer policy file, run that file in the fixed-rate loop with an MCAP log,
 //! replay the log through a fresh runtime, and check that every decision matched.
 //!

@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::eval::{EvalReport, Stats};
+use crate::eval::{EvalReport, JunctionStats, Stats};
 
 #[derive(Debug, thiserror::Error)]
 #[error("cannot write {path}: {source}")]
@@ -54,7 +54,133 @@ pub fn markdown(r: &EvalReport) -> String {
     );
     md_table(&mut s, "Category", &r.categories);
     md_table(&mut s, "Route", &r.routes);
+    junction_tables(&mut s, &r.junctions);
     s
+}
+
+fn pct(n: u32, d: u32) -> String {
+    if d == 0 {
+        "-".into()
+    } else {
+        format!("{:.0}", 100.0 * f64::from(n) / f64::from(d))
+    }
+}
+
+/// The junction outcomes: by turn kind over every junction reached, then per junction.
+fn junction_tables(out: &mut String, rows: &[JunctionStats]) {
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "### Junctions by turn
+"
+    );
+    let _ = writeln!(
+        out,
+        "Of the episodes that reached a junction, the share that took the route's exit \
+         (`reins eval` classifies each pass: route exit, other exit, left the road, stopped).\n"
+    );
+    let _ = writeln!(
+        out,
+        "| turn | passes reached | route exit (%) | other exit | left road | stopped |"
+    );
+    let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|");
+    for turn in ["left", "right", "straight"] {
+        let of: Vec<&JunctionStats> = rows.iter().filter(|r| r.turn == turn).collect();
+        let reached: u32 = of.iter().map(|r| r.episodes - r.not_reached).sum();
+        let exit: u32 = of.iter().map(|r| r.route_exit).sum();
+        let _ = writeln!(
+            out,
+            "| {turn} | {reached} | {} | {} | {} | {} |",
+            pct(exit, reached),
+            of.iter().map(|r| r.other_exit).sum::<u32>(),
+            of.iter().map(|r| r.left_road).sum::<u32>(),
+            of.iter().map(|r| r.stopped).sum::<u32>()
+        );
+    }
+    let _ = writeln!(out, "\n### Junctions by route\n");
+    let _ = writeln!(
+        out,
+        "| route | junction | turn | heading change (deg) | route exit | other exit | left road | stopped | not reached |"
+    );
+    let _ = writeln!(out, "|---|---:|---|---:|---:|---:|---:|---:|---:|");
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {:+.0} | {} | {} | {} | {} | {} |",
+            r.route,
+            r.index,
+            r.turn,
+            r.heading_change_deg,
+            r.route_exit,
+            r.other_exit,
+            r.left_road,
+            r.stopped,
+            r.not_reached
+        );
+    }
+    let _ = writeln!(out);
+}
+
+/// One picture per failed junction of every episode, into `dir`:
+/// `<route>-ep<episode>-j<junction>-<outcome>.png`.
+pub fn draw_failed_junctions(
+    map: &sim::Map,
+    routes: &sim::RouteSet,
+    r: &EvalReport,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, sim::SimError> {
+    let mut written = Vec::new();
+    for e in &r.episodes {
+        let Some(route) = routes.get(&e.route) else {
+            continue;
+        };
+        for ev in &e.evidence {
+            if written.is_empty() {
+                std::fs::create_dir_all(dir).map_err(|source| sim::SimError::Io {
+                    path: dir.to_path_buf(),
+                    source,
+                })?;
+            }
+            let j = &e.junctions[ev.index];
+            let p = dir.join(format!(
+                "{}-ep{}-j{}-{}.png",
+                e.route,
+                e.episode,
+                ev.index,
+                j.outcome.name()
+            ));
+            let [a, b] = ev.junction;
+            let centre = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+            let frames: Vec<&[u8; crate::envs::FRAME_LEN]> =
+                ev.frames.iter().map(|f| &**f).collect();
+            let caption = format!(
+                "route {} episode {} junction {} ({} {:+.0} deg): {}{}; frames on entering (oldest first)",
+                e.route,
+                e.episode,
+                ev.index,
+                j.turn,
+                j.heading_change_deg,
+                j.outcome.name(),
+                j.other_lane
+                    .as_ref()
+                    .map(|l| format!(" into {l}"))
+                    .unwrap_or_default()
+            );
+            let pic = sim::picture_junction::JunctionPicture {
+                centre,
+                route: route.path.points(),
+                trajectory: &e.trajectory,
+                entry: ev.entry,
+                frames: &frames,
+                caption: &caption,
+            };
+            sim::picture_junction::write_junction_picture(map, &pic, &p)?;
+            written.push(p);
+        }
+    }
+    Ok(written)
 }
 
 /// One CSV row per episode.

@@ -1,7 +1,10 @@
 //! reins trainer: everything offline and everything the `reins` command line does.
 //!
-//! Modules are added per concern: `export` (float network -> integer policy file),
-//! `ppo`, `autoencoder`, `loop_run` (fixed-rate loop + MCAP), `eval`, `study`.
+//! Modules, one concern each: `autoencoder` (pretraining), `nn` (the burn networks), `ppo`
+//! (masked PPO), `rollout` and `envs`/`sim_env` (environments), `export` (float network ->
+//! integer policy file), `fixed_loop` (the fixed-rate loop) and `mcap_log` (record/replay),
+//! `eval` and `eval_report`, `study`, `obs_check` (a policy's observation against the
+//! simulator's), `inspect`, `golden`.
 pub mod arch;
 pub mod autoencoder;
 pub mod calib;
@@ -16,7 +19,9 @@ pub mod golden;
 pub mod inspect;
 pub mod mcap_log;
 pub mod nn;
+pub mod obs_check;
 pub mod ppo;
+pub mod random_env;
 pub mod rollout;
 pub mod sim_env;
 pub mod study;

@@ -45,18 +45,7 @@ impl DrivingEnv for SimEnv {
     }
 
     fn step(&mut self, steer: f32, throttle: f32) -> StepOut {
-        let s = self.env.step(Command { steer, throttle });
-        StepOut {
-            obs: Obs {
-                frame: s.obs.frame,
-                scalars: s.obs.scalars,
-            },
-            reward: s.reward.total,
-            done: s.done.map(|t| Outcome {
-                success: t.is_success(),
-                reason: format!("{t:?}"),
-            }),
-        }
+        step_out(self.env.step(Command { steer, throttle }))
     }
 
     fn save_state(&self) -> serde_json::Value {
@@ -80,6 +69,21 @@ impl DrivingEnv for SimEnv {
     fn expert(&self) -> (f32, f32) {
         let c = self.driver.command(&self.env);
         (c.steer, c.throttle)
+    }
+}
+
+/// A simulator step as the trainer sees it.
+pub(crate) fn step_out(s: sim::Step) -> StepOut {
+    StepOut {
+        obs: Obs {
+            frame: s.obs.frame,
+            scalars: s.obs.scalars,
+        },
+        reward: s.reward.total,
+        done: s.done.map(|t| Outcome {
+            success: t.is_success(),
+            reason: format!("{t:?}"),
+        }),
     }
 }
 

@@ -23,6 +23,7 @@ fn train_args(config: &str, out: &Path, steps: u64) -> train::Args {
         threads: 2,
         encoder: None,
         env: "toy".into(),
+        routes: "paper".into(),
         reward_scale: None,
         ent_coef: None,
         out: Some(out.to_path_buf()),

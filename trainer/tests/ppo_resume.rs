@@ -1,4 +1,4 @@
-//! Issue 5: a run killed at any moment and resumed with `--resume` produces bit-identical
+//! A run killed at any moment and resumed with `--resume` produces bit-identical
 //! weights to a run never stopped (same seed, same thread count). Tiny preset, toy env.
 
 use burn::module::{Module, ModuleVisitor, Param};

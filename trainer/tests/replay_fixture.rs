@@ -1,4 +1,4 @@
-//! Issue 6 regression: the fixture log `fixtures/logs/tiny-rel-0.5.mcap`, recorded with the
+//! Regression: the fixture log `fixtures/logs/tiny-rel-0.5.mcap`, recorded with the
 //! golden policy, must replay identically; a changed frame byte must diverge at exactly its
 //! step; a log cut at any byte must never panic and must replay its complete prefix.
 //!

@@ -1,4 +1,4 @@
-//! Issue 6: `reins run`'s loop records what `reins replay` reproduces; Ctrl-C still leaves a
+//! `reins run`'s loop records what `reins replay` reproduces; Ctrl-C still leaves a
 //! finished log; what replay needs round-trips bit for bit; foreign policies and foreign
 //! files are refused with the numbers that show why.
 

@@ -1,4 +1,4 @@
-//! Issue 7: a study stopped at any moment and started again finishes with the same results
+//! A study stopped at any moment and started again finishes with the same results
 //! as one never stopped. Runs the real `reins study` binary twice on the tiny preset and the
 //! default map: once straight through, once killed (SIGKILL) while its first run is training
 //! and then restarted; the report, every run's policy file and evaluation, and the training

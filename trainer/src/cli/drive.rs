@@ -6,8 +6,9 @@ use std::sync::Arc;
 use anyhow::Context;
 
 /// Drive routes with the reference driver (pure pursuit + speed controller) and print, per
-/// route, success, episode length, mean lane deviation and collisions. Exits 0 when every
-/// route reached its goal, 1 otherwise.
+/// route, success, episode length, mean lane deviation and collisions. With `--random N`, drive
+/// N seeded random lane-graph routes instead and report completion by termination reason.
+/// Exits 0 when every route reached its goal, 1 otherwise.
 #[derive(clap::Args)]
 pub struct Args {
     /// A route name (A, B1..B4, C..L) or `all`.
@@ -26,19 +27,32 @@ pub struct Args {
     /// Write every BEV frame as PNG: DIR/<route>/<step>.png.
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
-    /// Record the drive as MCAP (not yet: lands with the loop, issue 6).
-    #[arg(long, value_name = "FILE")]
+    /// Not supported: the reference driver is not recorded (record a policy with `reins run
+    /// --log`).
+    #[arg(long, value_name = "FILE", hide = true)]
     pub log: Option<PathBuf>,
-    /// Episode seed (only matters with start noise, which evaluation leaves off).
+    /// Episode seed (only matters with start noise, which evaluation leaves off); with
+    /// `--random`, the first route seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Drive this many random 100-400 m routes through the lane graph (seeds SEED..SEED+N).
+    #[arg(long, value_name = "N", conflicts_with_all = ["route", "routes", "frames"])]
+    pub random: Option<u64>,
+    /// With `--random`: draw the failed routes on the map into this PNG.
+    #[arg(long, value_name = "PNG", requires = "random")]
+    pub failures: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if a.log.is_some() {
-        anyhow::bail!("MCAP logging for drive lands with the loop (issue 6)");
+        anyhow::bail!(
+            "reins drive does not record MCAP logs; record a policy with `reins run POLICY --log FILE`"
+        );
     }
     let map = Arc::new(sim::maps::load(&a.map)?);
+    if let Some(n) = a.random {
+        return super::drive_random::run(map, n, a.seed, a.json, a.failures.as_deref());
+    }
     let routes = match &a.routes {
         Some(p) => sim::RouteSet::load(p, &map)?,
         None => sim::RouteSet::default_for(&map)?,

@@ -8,12 +8,16 @@ use anyhow::Context;
 /// Run the 11 test routes (A, C..L) x N deterministic episodes through the runtime (most
 /// probable valid action, no start noise) and write per-route and per-category success rate,
 /// mean reward, mean length and mean lane deviation as eval.md, eval.csv and eval.json, plus
-/// trajectories.png (each route's driven paths on the map; green success, red failure).
+/// trajectories.png (each route's driven paths on the map; green success, red failure). Per
+/// junction a route passes, what the policy did there (route exit, other exit, left the road,
+/// stopped), and for every failed one a picture in junctions/: the trajectory on the map
+/// beside the four frames the policy saw on entering.
 #[derive(clap::Args)]
 pub struct Args {
     /// The policy file (.rpol).
     pub policy: PathBuf,
-    /// The map: `default`, `town07` (from ../shared/maps) or a path to a .xodr.
+    /// The map: `default`, `town01`, `town02`, `town07` (from $REINS_SHARED/maps, default
+    /// ../shared/maps) or a path to a .xodr.
     #[arg(long, default_value = "default")]
     pub map: String,
     /// A routes TOML for the map (default: fixtures/routes/<map>.toml).
@@ -35,7 +39,11 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         Some(p) => sim::RouteSet::load(p, &map)?,
         None => sim::RouteSet::default_for(&map)?,
     };
-    let total = trainer::eval::TEST_ROUTES.len() as u64 * a.episodes as u64;
+    let present = trainer::eval::TEST_ROUTES
+        .iter()
+        .filter(|n| routes.get(n).is_some())
+        .count();
+    let total = present as u64 * a.episodes as u64;
     let bar = indicatif::ProgressBar::new(total).with_style(
         indicatif::ProgressStyle::with_template(
             "{bar:30} {pos}/{len} episodes {msg} [{elapsed} < {eta}]",
@@ -59,6 +67,19 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let png = a.out.join("trajectories.png");
     trainer::eval_report::draw_trajectories(&map, &routes, &report, &png)?;
     files.push(png);
+    let pics = trainer::eval_report::draw_failed_junctions(
+        &map,
+        &routes,
+        &report,
+        &a.out.join("junctions"),
+    )?;
+    if !pics.is_empty() {
+        println!(
+            "wrote {} pictures of failed junctions into {}",
+            pics.len(),
+            a.out.join("junctions").display()
+        );
+    }
     print!("{}", trainer::eval_report::markdown(&report));
     for f in files {
         println!("wrote {}", f.display());

@@ -1,6 +1,7 @@
 pub mod bench;
 pub mod bench_runtime;
 pub mod drive;
+pub mod drive_random;
 pub mod eval;
 pub mod export;
 pub mod inspect;

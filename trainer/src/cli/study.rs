@@ -101,6 +101,7 @@ fn one_run(a: &Args, c: ActionConfig, seed: u64, encoder: &Path) -> anyhow::Resu
             threads: a.threads,
             encoder: (!resume).then(|| encoder.to_path_buf()),
             env: "sim".into(),
+            routes: "paper".into(),
             reward_scale: None,
             ent_coef: None,
             out: (!resume).then(|| dir.clone()),
@@ -225,6 +226,7 @@ fn eval_from_json(v: &serde_json::Value) -> Option<trainer::eval::EvalReport> {
         map: v["map"].as_str()?.to_string(),
         routes: stats(&v["routes"])?,
         categories: stats(&v["categories"])?,
+        junctions: Vec::new(),
         episodes: Vec::new(),
     })
 }
@@ -258,6 +260,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 preset: a.preset.clone(),
                 frames: None,
                 steps: None,
+                route_weight: None,
+                routes: "paper".into(),
                 seed: 0,
                 map: Some(a.map.clone()),
                 env: "sim".into(),

@@ -26,9 +26,14 @@ pub struct Args {
     pub steps: Option<u64>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Map: default, a town name or an .xodr path.
+    /// Map: default, a town name or an .xodr path; with `--routes random`, a comma-separated
+    /// list (`default,town01,town02`), one drawn per episode.
     #[arg(long)]
     pub map: Option<String>,
+    /// Training routes: `paper` (the map's sections B1..B4, SPEC §7) or `random` (a seeded
+    /// random 100-400 m route through the lane graph every episode: the generalist mode).
+    #[arg(long, default_value = "paper", value_parser = ["paper", "random"])]
+    pub routes: String,
     /// Worker threads; results are identical for the same seed and thread count.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -49,7 +54,7 @@ pub struct Args {
     #[arg(long, required_unless_present = "resume")]
     pub out: Option<PathBuf>,
     /// Continue the run in this folder from its newest checkpoint.
-    #[arg(long, conflicts_with_all = ["config", "out", "encoder", "reward_scale", "ent_coef"])]
+    #[arg(long, conflicts_with_all = ["config", "out", "encoder", "reward_scale", "ent_coef", "routes"])]
     pub resume: Option<PathBuf>,
     /// No progress bar (logs only).
     #[arg(long)]
@@ -119,7 +124,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             seed: a.seed,
             threads: a.threads,
             map: a.map.clone(),
-            env: a.env.clone(),
+            env: trainer::envs_select::family(&a.env, &a.routes)?,
         };
         let factory = trainer::envs_select::factory(&spec.env, spec.map.as_deref())?;
         let encoder = match &a.encoder {

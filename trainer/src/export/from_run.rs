@@ -20,7 +20,8 @@ use crate::nn::init::Init;
 use crate::nn::{infer_device, to_float_net, Head};
 use crate::ppo::{load_encoder, RunSpec, TrainError};
 
-/// The fewest calibration observations an export accepts (issue: at least 1,000).
+/// The fewest calibration observations an export accepts: fewer leave activation ranges
+/// fitted to a few stretches of road.
 pub const MIN_CALIB_STEPS: usize = 1000;
 /// First environment seed of the calibration episodes; held-out episodes start at
 /// [`HOLDOUT_SEED`], so the two sets start from different noise.
