@@ -91,6 +91,9 @@ pub struct RewardInput {
     pub at_goal: bool,
     /// A collision this step.
     pub collision: bool,
+    /// Whether the lane, heading and goal-progress terms are paid below 1 km/h
+    /// ([`crate::EnvConfig::pay_while_stopped`]).
+    pub pay_while_stopped: bool,
 }
 
 /// Speed band edges (km/h) and the stall limit (s).
@@ -100,11 +103,25 @@ pub const SPEED_HIGH_KMH: f64 = 25.0;
 /// Seconds below [`SPEED_LOW_KMH`] after which the episode ends with -50.
 pub const STALL_S: f64 = 10.0;
 
-/// SPEC §5.
+/// SPEC §5, with one departure unless `pay_while_stopped`: below 1 km/h the lane, heading and
+/// goal-progress terms are not paid. The paper pays them, so a car standing still near its
+/// goal earns about 130 a step until the 10 s stall limit (about 12,000 in all) where driving
+/// the last metres earns the +200 bonus: PPO learns to stop short of every goal, and a car
+/// standing at the start earns 80 a step less the stall penalty, which lets a deterministic
+/// policy sit there.
 pub fn reward(i: &RewardInput) -> RewardTerms {
-    let lane = (1.5 - i.abs_offset_m).max(0.0) * 40.0;
-    let heading = (0.2 - i.abs_heading_err / std::f64::consts::PI).max(0.0) * 100.0;
     let v = i.speed_kmh;
+    let pay = i.pay_while_stopped || v >= SPEED_LOW_KMH;
+    let lane = if pay {
+        (1.5 - i.abs_offset_m).max(0.0) * 40.0
+    } else {
+        0.0
+    };
+    let heading = if pay {
+        (0.2 - i.abs_heading_err / std::f64::consts::PI).max(0.0) * 100.0
+    } else {
+        0.0
+    };
     let stalled = v < SPEED_LOW_KMH && i.slow_s >= STALL_S;
     let speed = if v > SPEED_HIGH_KMH {
         -2.0 * (v - SPEED_HIGH_KMH)
@@ -116,7 +133,7 @@ pub fn reward(i: &RewardInput) -> RewardTerms {
         -50.0
     };
     let lane_invasion = -f64::from(i.invasions) / 4.0;
-    let goal_progress = if i.d0 > 0.0 {
+    let goal_progress = if i.d0 > 0.0 && pay {
         ((i.d0 - i.d) / i.d0).max(0.0) * 60.0
     } else {
         0.0

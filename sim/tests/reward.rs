@@ -15,6 +15,7 @@ fn input() -> RewardInput {
         d: 25.0,
         at_goal: false,
         collision: false,
+        pay_while_stopped: true,
     }
 }
 
@@ -54,6 +55,32 @@ fn each_term_follows_the_paper() {
         ..input()
     });
     assert_eq!(goal.goal_bonus, 200.0);
+}
+
+#[test]
+fn standing_still_earns_only_the_stall_penalty_unless_paid_as_the_paper_does() {
+    // Near the goal, stopped for 3 s: the paper pays lane, heading and progress (about 95
+    // here), so stopping short of the goal pays more than reaching it.
+    let stopped = RewardInput {
+        speed_kmh: 0.5,
+        slow_s: 3.0,
+        ..input()
+    };
+    let paper = reward(&stopped);
+    assert!(paper.lane > 0.0 && paper.goal_progress > 0.0 && paper.total > 80.0);
+    let reins = reward(&RewardInput {
+        pay_while_stopped: false,
+        ..stopped
+    });
+    assert_eq!((reins.lane, reins.heading, reins.goal_progress), (0.0, 0.0, 0.0));
+    assert!((reins.total - (-6.0 - 0.5)).abs() < 1e-4, "{reins:?}");
+    // Moving, the two agree.
+    let moving = RewardInput {
+        pay_while_stopped: false,
+        ..input()
+    };
+    assert_eq!(reward(&moving), reward(&input()));
+    assert!(!EnvConfig::default().pay_while_stopped, "reins' default");
 }
 
 #[test]

@@ -191,6 +191,7 @@ impl Env {
             d,
             at_goal,
             collision,
+            pay_while_stopped: cfg.pay_while_stopped,
         });
         let time_s = f64::from(st.steps) * dt;
         let done = if collision {

@@ -36,6 +36,11 @@ pub struct EnvConfig {
     /// The footprint, shrunk by this on every side, must stay on drivable
     /// cells; a corner off them is a collision (m).
     pub collision_margin_m: f32,
+    /// Pay the lane, heading and goal-progress terms below 1 km/h, as the paper
+    /// does (`true`); reins' default (`false`) pays only the stall penalty
+    /// there, so standing still never pays (see [`crate::reward::reward`]).
+    #[serde(default)]
+    pub pay_while_stopped: bool,
 }
 
 impl Default for EnvConfig {
@@ -52,6 +57,7 @@ impl Default for EnvConfig {
             passed_goal_steps: 500,
             goal_radius_m: 2.0,
             collision_margin_m: 0.3,
+            pay_while_stopped: false,
         }
     }
 }
