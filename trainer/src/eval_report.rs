@@ -226,7 +226,7 @@ pub fn write_all(r: &EvalReport, dir: &Path) -> Result<Vec<PathBuf>, WriteError>
 }
 
 /// Draws every route's driven trajectories on the map: green for a success, red for a
-/// failure, the route's name at its start.
+/// failure with a ring where it ended, the route's name at its start.
 pub fn draw_trajectories(
     map: &sim::Map,
     routes: &sim::RouteSet,
@@ -250,6 +250,11 @@ pub fn draw_trajectories(
                 RGBColor(235, 40, 40)
             };
             let pts: Vec<(i32, i32)> = e.trajectory.iter().map(|p| img.to_px(*p)).collect();
+            // A failure's end is ringed: a car that never moved has no line to see.
+            if let (false, Some(&end)) = (e.success, pts.last()) {
+                root.draw(&Circle::new(end, 7, colour.stroke_width(2)))
+                    .map_err(|e| fail(&e))?;
+            }
             root.draw(&PathElement::new(pts, colour.stroke_width(2)))
                 .map_err(|e| fail(&e))?;
         }

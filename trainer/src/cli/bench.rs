@@ -4,7 +4,8 @@ use std::sync::Arc;
 
 /// Measure simulator steps/s (one thread, BEV + reward, Town07 if ../shared/maps has it,
 /// else the default map), the runtime's step latency on a paper-architecture policy (random
-/// weights, single thread, after warm-up) and trainer throughput. `--json` prints one object.
+/// weights, single thread, after warm-up) and trainer throughput. `--json` prints one object;
+/// both say which build profile was measured (a debug build warns loudly).
 #[derive(clap::Args)]
 pub struct Args {
     /// Print one JSON object instead of a table.
@@ -21,8 +22,23 @@ pub struct Args {
     pub no_trainer: bool,
 }
 
+/// The cargo profile this binary was built with: figures from a debug build are several times
+/// slower and not the project's.
+pub const BUILD_PROFILE: &str = if cfg!(debug_assertions) {
+    "debug"
+} else {
+    "release"
+};
+
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let mut out = serde_json::Map::new();
+    out.insert("build_profile".into(), BUILD_PROFILE.into());
+    if cfg!(debug_assertions) {
+        eprintln!(
+            "!!!!! WARNING: reins bench is a debug build: its figures are several times slower \
+             than the project's. Measure with `cargo run --release -p trainer --bin reins -- bench` !!!!!"
+        );
+    }
     let policy = trainer::golden::policy_for(
         &trainer::arch::ArchSpec::paper(),
         runtime::actions::ActionConfig::Rel05,
