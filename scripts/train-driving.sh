@@ -23,8 +23,10 @@ RUN="runs/driving/$NAME"
 RES="results/driving/$NAME"
 mkdir -p "$RUN" "$RES" fixtures/policies
 t0=$(date +%s)
+PRETRAIN_NOTE="reused $RUN/ae (its ae.json has the time it took)"
 if [ ! -f "$RUN/ae/encoder.bpk" ]; then
   "$REINS" pretrain --preset small "${SRC[@]}" --out "$RUN/ae"
+  PRETRAIN_NOTE="$(( $(date +%s) - t0 )) s"
 fi
 t1=$(date +%s)
 if [ ! -f "$RUN/train.done" ]; then
@@ -48,5 +50,5 @@ for m in "${EVAL_MAPS[@]}"; do
   "$REINS" eval "fixtures/policies/$NAME.rpol" --map "$m" --out "$RES/eval-$m"
 done
 cp "$RUN/train/train.csv" "$RUN/train/reward.png" "$RUN/ae/ae.json" "$RUN/ae/recon.png" "$RES/"
-printf 'pretrain %s s\ntrain %s s (%s steps)\n' "$((t1 - t0))" "$((t2 - t1))" "$STEPS" > "$RES/time.txt"
+printf 'pretrain %s\ntrain %s s (%s steps)\n' "$PRETRAIN_NOTE" "$((t2 - t1))" "$STEPS" > "$RES/time.txt"
 echo "done: fixtures/policies/$NAME.rpol, results in $RES"
