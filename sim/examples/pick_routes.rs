@@ -167,33 +167,6 @@ fn resolve_one(map: &Map, toml: &str) -> Option<Route> {
     resolve(map, toml)?.routes().first().cloned()
 }
 
-/// The most junction passes a route that never drives a road twice can
-/// have: a pass enters by one arm (road) and leaves by another, so a
-/// junction with `n` arms can be passed at most `n / 2` times.
-fn max_junction_passes(map: &Map) -> usize {
-    let lanes = map.lanes();
-    let junction_of = |road: &str| {
-        map.network()
-            .road_by_od_id(road)
-            .and_then(|r| r.junction())
-            .map(str::to_string)
-    };
-    let mut arms: BTreeMap<String, BTreeSet<&str>> = BTreeMap::new();
-    for l in lanes.iter().filter(|l| l.is_drivable()) {
-        for m in l.successors.iter().map(|&s| &lanes[s]) {
-            let (connector, arm) = match (l.in_junction, m.in_junction) {
-                (false, true) => (m, l),
-                (true, false) => (l, m),
-                _ => continue,
-            };
-            if let Some(j) = junction_of(&connector.road) {
-                arms.entry(j).or_default().insert(arm.road.as_str());
-            }
-        }
-    }
-    arms.values().map(|a| a.len() / 2).sum()
-}
-
 impl Graph {
     fn build(map: &Map) -> Graph {
         let keys: BTreeSet<Key> = map
@@ -715,7 +688,7 @@ fn main() -> ExitCode {
     let (a, tests) = match chosen {
         Some(c) => c,
         None => {
-            let bound = max_junction_passes(&map);
+            let bound = sim::junction::max_junction_passes(&map);
             let why = if bound < A_MIN_LEFT + A_MIN_RIGHT + A_MIN_STRAIGHT {
                 format!(
                     "its junctions allow a route that never drives a road twice at most {bound} junction passes, and A needs {A_MIN_LEFT} left, {A_MIN_RIGHT} right and {A_MIN_STRAIGHT} straight"

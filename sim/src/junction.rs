@@ -7,8 +7,11 @@
 //! [`TURN_THRESHOLD_DEG`] to the left (counter-clockwise) is a left turn, to
 //! the right a right turn, anything smaller straight across.
 
+use std::collections::{BTreeMap, BTreeSet};
+
 use serde::Serialize;
 
+use crate::map::Map;
 use crate::track::{wrap, RoutePath};
 
 /// Heading change (degrees) from which a junction pass is a turn.
@@ -85,4 +88,31 @@ pub fn junction_passes(path: &RoutePath) -> Vec<JunctionPass> {
             }
         })
         .collect()
+}
+
+/// The most junction passes a route that never drives a road twice can have on `map`: each
+/// pass enters by one arm (road) and leaves by another, so a junction with `n` arms can be
+/// passed at most `n / 2` times. What a route file's A can be asked for on a small map.
+pub fn max_junction_passes(map: &Map) -> usize {
+    let lanes = map.lanes();
+    let junction_of = |road: &str| {
+        map.network()
+            .road_by_od_id(road)
+            .and_then(|r| r.junction())
+            .map(str::to_string)
+    };
+    let mut arms: BTreeMap<String, BTreeSet<&str>> = BTreeMap::new();
+    for l in lanes.iter().filter(|l| l.is_drivable()) {
+        for m in l.successors.iter().map(|&s| &lanes[s]) {
+            let (connector, arm) = match (l.in_junction, m.in_junction) {
+                (false, true) => (m, l),
+                (true, false) => (l, m),
+                _ => continue,
+            };
+            if let Some(j) = junction_of(&connector.road) {
+                arms.entry(j).or_default().insert(arm.road.as_str());
+            }
+        }
+    }
+    arms.values().map(|a| a.len() / 2).sum()
 }

@@ -72,7 +72,10 @@ fn standing_still_earns_only_the_stall_penalty_unless_paid_as_the_paper_does() {
         pay_while_stopped: false,
         ..stopped
     });
-    assert_eq!((reins.lane, reins.heading, reins.goal_progress), (0.0, 0.0, 0.0));
+    assert_eq!(
+        (reins.lane, reins.heading, reins.goal_progress),
+        (0.0, 0.0, 0.0)
+    );
     assert!((reins.total - (-6.0 - 0.5)).abs() < 1e-4, "{reins:?}");
     // Moving, the two agree.
     let moving = RewardInput {

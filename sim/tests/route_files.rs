@@ -8,7 +8,7 @@
 //! is held to the most they allow instead; see [`Rules::for_map`].
 mod common;
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 use std::sync::Arc;
 
 use sim::junction::Turn;
@@ -24,33 +24,6 @@ const A_LEN_M: (f64, f64) = (700.0, 1400.0);
 const MIN_TEST_ROUTES: usize = 8;
 const MAX_DEV_M: f64 = 0.3;
 const STRAIGHT_MAX_DEG: f64 = 30.0;
-
-/// The most junction passes a route that never drives a road twice can
-/// have on `map`: each pass enters by one arm (road) and leaves by another,
-/// so a junction with `n` arms can be passed at most `n / 2` times.
-fn max_junction_passes(map: &Map) -> usize {
-    let lanes = map.lanes();
-    let junction_of = |road: &str| {
-        map.network()
-            .road_by_od_id(road)
-            .and_then(|r| r.junction())
-            .map(str::to_string)
-    };
-    let mut arms: BTreeMap<String, BTreeSet<&str>> = BTreeMap::new();
-    for l in lanes.iter().filter(|l| l.is_drivable()) {
-        for m in l.successors.iter().map(|&s| &lanes[s]) {
-            let (connector, arm) = match (l.in_junction, m.in_junction) {
-                (false, true) => (m, l),
-                (true, false) => (l, m),
-                _ => continue,
-            };
-            if let Some(j) = junction_of(&connector.road) {
-                arms.entry(j).or_default().insert(arm.road.as_str());
-            }
-        }
-    }
-    arms.values().map(|a| a.len() / 2).sum()
-}
 
 /// What route A and the test routes of one map must meet.
 #[derive(Debug)]
@@ -75,7 +48,7 @@ impl Rules {
     /// quarters as it has turns; and as such an A takes nearly every road of
     /// so small a map, test routes only keep off its lanes.
     fn for_map(map: &Map) -> Rules {
-        let max_passes = max_junction_passes(map);
+        let max_passes = sim::junction::max_junction_passes(map);
         if max_passes >= A_LEFT + A_RIGHT + A_STRAIGHT {
             Rules {
                 left: A_LEFT,
