@@ -276,34 +276,25 @@ fn observation_feature_bits_this_version_does_not_define_are_refused() {
     let (_, h, tensors) = mini_file();
     let m = Mini::new();
     assert_eq!(h.observation.features, obs_features::ALL);
-    let mut o = h.observation;
-    o.features = obs_features::ALL | 0x80;
-    let b = encode_unchecked(
-        &Header {
-            observation: o,
-            ..h
-        },
-        &tensors,
-        &m.ops(),
-    )
-    .unwrap();
+    let with_features = |features: u8| {
+        let observation = ObservationSpec {
+            features,
+            ..h.observation
+        };
+        encode_unchecked(&Header { observation, ..h }, &tensors, &m.ops()).unwrap()
+    };
     assert!(matches!(
-        PolicyFile::parse(&b).unwrap_err(),
+        PolicyFile::parse(&with_features(obs_features::ALL | 0x80)).unwrap_err(),
         FormatError::BadObservation { .. }
     ));
     // The paper's own observation (no feature bit) is a valid file.
-    o.features = 0;
-    let b = encode_unchecked(
-        &Header {
-            observation: o,
-            ..h
-        },
-        &tensors,
-        &m.ops(),
-    )
-    .unwrap();
+    let paper = with_features(0);
     assert_eq!(
-        PolicyFile::parse(&b).unwrap().header.observation.features,
+        PolicyFile::parse(&paper)
+            .unwrap()
+            .header
+            .observation
+            .features,
         0
     );
 }
