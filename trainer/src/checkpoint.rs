@@ -131,6 +131,22 @@ pub fn read_json<T: serde::de::DeserializeOwned>(
 mod tests {
     use super::*;
 
+    /// serde_json's default parser is not correctly rounded: without `float_roundtrip` this
+    /// logged explained variance came back one bit off and a resumed run's curve differed.
+    #[test]
+    fn state_json_gives_back_every_f64_bit_for_bit() {
+        for v in [
+            -0.0009211277938447893f64,
+            -0.00045978712538878125,
+            f64::from(-0.000_921_127_8f32),
+            1.0 / 3.0,
+        ] {
+            let text = serde_json::to_string(&v).unwrap();
+            let back: f64 = serde_json::from_str(&text).unwrap();
+            assert_eq!(back.to_bits(), v.to_bits(), "{v:e} -> {text} -> {back:e}");
+        }
+    }
+
     #[test]
     fn latest_names_the_committed_checkpoint_and_rejects_garbage() {
         let d = tempfile::tempdir().unwrap();

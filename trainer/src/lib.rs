@@ -14,6 +14,7 @@ pub mod envs_select;
 pub mod eval;
 pub mod eval_report;
 pub mod export;
+pub mod fastnet;
 pub mod fixed_loop;
 pub mod golden;
 pub mod inspect;
