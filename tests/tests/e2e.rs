@@ -38,6 +38,7 @@ fn train_export_run_replay_every_decision_matches() {
         threads: 1,
         map: None,
         env: "sim".into(),
+        backend: trainer::ppo::Backend::Fast,
     };
     let factory = trainer::envs_select::factory("sim", None).unwrap();
     let mut tr = Trainer::new(spec, &encoder, &*factory).unwrap();

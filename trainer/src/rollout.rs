@@ -5,8 +5,11 @@
 //! Environments step in parallel on the rayon pool; everything random (routes, episode seeds)
 //! is drawn sequentially in environment order, so results do not depend on scheduling.
 
+use crate::arch::ArchSpec;
 use crate::envs::{DrivingEnv, EnvFactory, Obs, Outcome};
-use crate::nn::{frames_to_tensor, to_vec, Encoder};
+use crate::fastnet::FastEncoder;
+use crate::nn::init::Init;
+use crate::nn::{frames_to_tensor, to_float_net, to_vec, Encoder, Head};
 use burn::prelude::*;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -15,14 +18,17 @@ use runtime::actions::{ActionConfig, Mask, SteerState};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-/// The frozen encoder on the inference device.
+/// The frozen encoder on the inference device, and optionally its fast forward pass (the
+/// same function on folded batch norm, several times quicker than burn's per-op kernels).
 pub struct FrameEncoder {
     pub encoder: Encoder,
     pub device: Device,
     pub latent: usize,
+    fast: Option<FastEncoder>,
 }
 
 impl FrameEncoder {
+    /// burn's forward pass (the reference).
     pub fn new(encoder: &Encoder, device: &Device) -> FrameEncoder {
         let encoder = encoder.valid().to_device(device);
         let [_, latent] = encoder.latent.weight.dims();
@@ -30,11 +36,24 @@ impl FrameEncoder {
             encoder,
             device: device.clone(),
             latent,
+            fast: None,
         }
     }
 
-    /// Encodes frames in batches of at most 64; one latent per frame.
+    /// The fast forward pass on `arch`'s folded weights.
+    pub fn fast(encoder: &Encoder, arch: &ArchSpec, device: &Device) -> FrameEncoder {
+        let mut e = FrameEncoder::new(encoder, device);
+        // The head is not used: `to_float_net` converts a whole policy, the encoder is enough.
+        let head = Head::new(arch, 1, &mut Init::new(0, device));
+        e.fast = Some(FastEncoder::new(to_float_net(arch, &e.encoder, &head)));
+        e
+    }
+
+    /// Encodes frames (burn: in batches of at most 64); one latent per frame.
     pub fn encode(&self, frames: &[&[u8]]) -> Vec<Vec<f32>> {
+        if let Some(f) = &self.fast {
+            return f.encode(frames);
+        }
         let mut out = Vec::with_capacity(frames.len());
         for chunk in frames.chunks(64) {
             let z = to_vec(self.encoder.forward(frames_to_tensor(
@@ -91,6 +110,10 @@ pub struct VecEnv {
     slots: Vec<Slot>,
     pub config: ActionConfig,
     stack: usize,
+    /// Wall seconds spent stepping environments (simulator + BEV + reward) and encoding
+    /// their frames, since creation: the rollout's phases for `reins bench`.
+    pub env_s: f64,
+    pub encode_s: f64,
 }
 
 impl VecEnv {
@@ -127,6 +150,8 @@ impl VecEnv {
             slots,
             config,
             stack,
+            env_s: 0.0,
+            encode_s: 0.0,
         }
     }
 
@@ -164,6 +189,7 @@ impl VecEnv {
         enc: &FrameEncoder,
     ) -> Vec<SlotStep> {
         let config = self.config;
+        let t0 = std::time::Instant::now();
         let results: Vec<(Obs, f32, Option<Outcome>)> = self
             .slots
             .par_iter_mut()
@@ -201,14 +227,12 @@ impl VecEnv {
             });
             obs.push(o);
         }
+        let t1 = std::time::Instant::now();
+        self.env_s += (t1 - t0).as_secs_f64();
         let frames: Vec<&[u8]> = obs.iter().map(|o| o.frame.as_slice()).collect();
-        for (((s, z), o), fresh) in self
-            .slots
-            .iter_mut()
-            .zip(enc.encode(&frames))
-            .zip(&obs)
-            .zip(restarted)
-        {
+        let latents = enc.encode(&frames);
+        self.encode_s += t1.elapsed().as_secs_f64();
+        for (((s, z), o), fresh) in self.slots.iter_mut().zip(latents).zip(&obs).zip(restarted) {
             if fresh {
                 s.stack = std::iter::repeat_n(z, self.stack).collect();
             } else {
@@ -269,6 +293,8 @@ impl VecEnv {
             slots,
             config,
             stack,
+            env_s: 0.0,
+            encode_s: 0.0,
         })
     }
 }

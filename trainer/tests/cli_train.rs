@@ -21,6 +21,7 @@ fn train_args(config: &str, out: &Path, steps: u64) -> train::Args {
         seed: 3,
         map: None,
         threads: 2,
+        backend: "fast".into(),
         encoder: None,
         env: "toy".into(),
         routes: "paper".into(),

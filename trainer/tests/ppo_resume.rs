@@ -1,5 +1,6 @@
 //! A run killed at any moment and resumed with `--resume` produces bit-identical
-//! weights to a run never stopped (same seed, same thread count). Tiny preset, toy env.
+//! weights to a run never stopped (same seed, same thread count), on both backends; on the
+//! fast backend, a run on one thread gives the same weights as on two. Tiny preset, toy env.
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
@@ -7,7 +8,7 @@ use trainer::arch::ArchSpec;
 use trainer::envs::{DrivingEnv, ToyLane};
 use trainer::nn::init::Init;
 use trainer::nn::{infer_device, to_vec, Encoder, Head};
-use trainer::ppo::{PpoConfig, RunSpec, Trainer};
+use trainer::ppo::{Backend, PpoConfig, RunSpec, Trainer};
 
 struct Weights(Vec<Vec<f32>>);
 
@@ -27,7 +28,7 @@ fn factory(_i: usize) -> Box<dyn DrivingEnv> {
     Box::new(ToyLane::default())
 }
 
-fn spec(config: &str) -> RunSpec {
+fn spec(config: &str, backend: Backend) -> RunSpec {
     RunSpec {
         arch: ArchSpec::tiny(),
         config: config.into(),
@@ -37,6 +38,7 @@ fn spec(config: &str) -> RunSpec {
         threads: 2,
         map: None,
         env: "toy".into(),
+        backend,
     }
 }
 
@@ -81,13 +83,12 @@ fn assert_same_run(a: &Trainer, c: &Trainer, when: &str) {
     }
 }
 
-#[test]
-fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
+fn resume_matches(backend: Backend) {
     trainer::nn::set_threads(2);
     let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
 
     // Uninterrupted: four updates.
-    let mut a = Trainer::new(spec("rel-0.5"), &encoder, &factory).unwrap();
+    let mut a = Trainer::new(spec("rel-0.5", backend), &encoder, &factory).unwrap();
     while !a.finished() {
         a.step_update();
     }
@@ -95,7 +96,7 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
 
     // Interrupted: checkpoint after update 2, then one more update that is lost (the kill).
     let dir = tempfile::tempdir().unwrap();
-    let mut b = Trainer::new(spec("rel-0.5"), &encoder, &factory).unwrap();
+    let mut b = Trainer::new(spec("rel-0.5", backend), &encoder, &factory).unwrap();
     b.init_dir(dir.path()).unwrap();
     b.step_update();
     b.step_update();
@@ -111,7 +112,7 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     assert_same_run(&a, &c, "from update 2");
     let wa = weights(&a.head);
     // And training did change the weights (the comparison is not of two untouched nets).
-    let fresh = Trainer::new(spec("rel-0.5"), &encoder, &factory).unwrap();
+    let fresh = Trainer::new(spec("rel-0.5", backend), &encoder, &factory).unwrap();
     assert_ne!(
         weights(&fresh.head),
         wa,
@@ -125,12 +126,12 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
 fn resume_from_the_start_checkpoint_is_bit_identical() {
     trainer::nn::set_threads(2);
     let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
-    let mut a = Trainer::new(spec("dyn-0.5"), &encoder, &factory).unwrap();
+    let mut a = Trainer::new(spec("dyn-0.5", Backend::Fast), &encoder, &factory).unwrap();
     while !a.finished() {
         a.step_update();
     }
     let dir = tempfile::tempdir().unwrap();
-    let mut b = Trainer::new(spec("dyn-0.5"), &encoder, &factory).unwrap();
+    let mut b = Trainer::new(spec("dyn-0.5", Backend::Fast), &encoder, &factory).unwrap();
     b.init_dir(dir.path()).unwrap();
     b.checkpoint(dir.path()).unwrap();
     b.step_update();
@@ -153,7 +154,7 @@ fn resume_names_the_missing_or_corrupt_file() {
     assert!(e.contains("run.json"), "{e}");
 
     let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
-    let mut t = Trainer::new(spec("fix-101"), &encoder, &factory).unwrap();
+    let mut t = Trainer::new(spec("fix-101", Backend::Fast), &encoder, &factory).unwrap();
     t.init_dir(dir.path()).unwrap();
     t.step_update();
     let ck = t.checkpoint(dir.path()).unwrap();
@@ -166,20 +167,71 @@ fn resume_names_the_missing_or_corrupt_file() {
         e.contains("state.json") && e.contains("invalid JSON"),
         "{e}"
     );
+    let head = std::fs::read(ck.join("head.bpk")).unwrap();
     std::fs::write(ck.join("head.bpk"), b"not a burnpack").unwrap();
     let e = Trainer::resume(dir.path(), &factory)
         .err()
         .expect("corrupt head")
         .to_string();
     assert!(e.contains("head.bpk") && e.contains("policy head"), "{e}");
+    std::fs::write(ck.join("head.bpk"), head).unwrap();
+    std::fs::write(ck.join("adam.bin"), b"REINSAD1 but short").unwrap();
+    let e = Trainer::resume(dir.path(), &factory)
+        .err()
+        .expect("corrupt Adam state")
+        .to_string();
+    assert!(e.contains("adam.bin"), "{e}");
 }
 
 #[test]
 fn unknown_config_label_is_named() {
     let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
-    let e = Trainer::new(spec("rel-0.7"), &encoder, &factory)
+    let e = Trainer::new(spec("rel-0.7", Backend::Fast), &encoder, &factory)
         .err()
         .expect("bad label")
         .to_string();
     assert!(e.contains("rel-0.7") && e.contains("rel-0.5"), "{e}");
+}
+
+#[test]
+fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
+    resume_matches(Backend::Burn);
+}
+
+#[test]
+fn resumed_fast_run_is_bit_identical_to_an_uninterrupted_one() {
+    resume_matches(Backend::Fast);
+}
+
+#[test]
+fn a_fast_run_gives_the_same_weights_on_one_thread_and_on_two() {
+    let encoder = Encoder::new(&ArchSpec::tiny(), &mut Init::new(5, &infer_device()));
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut t = Trainer::new(spec("dyn-0.5", Backend::Fast), &encoder, &factory).unwrap();
+            while !t.finished() {
+                t.step_update();
+            }
+            (weights(&t.head), curve(&t))
+        })
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(
+        one.1, two.1,
+        "training curves differ between 1 and 2 threads"
+    );
+    let bits = |w: &[Vec<f32>]| -> Vec<Vec<u32>> {
+        w.iter()
+            .map(|t| t.iter().map(|v| v.to_bits()).collect())
+            .collect()
+    };
+    assert_eq!(
+        bits(&one.0),
+        bits(&two.0),
+        "weights differ between 1 and 2 threads"
+    );
 }

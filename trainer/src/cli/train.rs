@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use trainer::arch::ArchSpec;
 use trainer::autoencoder::AeConfig;
 use trainer::nn::infer_device;
-use trainer::ppo::{load_encoder, PpoConfig, RunSpec, Trainer};
+use trainer::ppo::{load_encoder, Backend, PpoConfig, RunSpec, Trainer};
 use trainer::train_log::plot_reward;
 
 /// Train a policy with masked PPO (SPEC §4) on the training sections B1..B4. Pretrains the
@@ -34,9 +34,14 @@ pub struct Args {
     /// random 100-400 m route through the lane graph every episode: the generalist mode).
     #[arg(long, default_value = "paper", value_parser = ["paper", "random"])]
     pub routes: String,
-    /// Worker threads; results are identical for the same seed and thread count.
+    /// Worker threads. With `--backend fast` a run's weights do not depend on it; with
+    /// `burn` they are identical only for the same seed and thread count.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// The head's training implementation: `fast` (hand-written kernels, the default) or
+    /// `burn` (the reference, several times slower). Both are SB3 MaskablePPO's update.
+    #[arg(long, default_value = "fast", value_parser = ["fast", "burn"])]
+    pub backend: String,
     /// A pretrained encoder (encoder.bpk from `reins pretrain`) of the same preset.
     #[arg(long)]
     pub encoder: Option<PathBuf>,
@@ -54,7 +59,7 @@ pub struct Args {
     #[arg(long, required_unless_present = "resume")]
     pub out: Option<PathBuf>,
     /// Continue the run in this folder from its newest checkpoint.
-    #[arg(long, conflicts_with_all = ["config", "out", "encoder", "reward_scale", "ent_coef", "routes"])]
+    #[arg(long, conflicts_with_all = ["config", "out", "encoder", "reward_scale", "ent_coef", "routes", "backend"])]
     pub resume: Option<PathBuf>,
     /// No progress bar (logs only).
     #[arg(long)]
@@ -125,6 +130,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             threads: a.threads,
             map: a.map.clone(),
             env: trainer::envs_select::family(&a.env, &a.routes)?,
+            backend: Backend::from_name(&a.backend).expect("clap checks --backend"),
         };
         let factory = trainer::envs_select::factory(&spec.env, spec.map.as_deref())?;
         let encoder = match &a.encoder {

@@ -10,4 +10,4 @@ pub mod trainer;
 pub mod update;
 
 pub use config::PpoConfig;
-pub use trainer::{load_encoder, RunSpec, TrainError, Trainer};
+pub use trainer::{load_encoder, Backend, RunSpec, TrainError, Trainer};

@@ -7,6 +7,8 @@ use super::update::{masked_log_probs, update};
 use crate::arch::ArchSpec;
 use crate::checkpoint::{self, io_err, read_json, CheckpointError};
 use crate::envs::EnvFactory;
+use crate::fastnet::update::masked_log_probs as fast_log_probs;
+use crate::fastnet::{Adam, FastHead, HeadLayout};
 use crate::nn::init::Init;
 use crate::nn::{infer_device, to_vec, train_device, Encoder, Head};
 use crate::rollout::{EpisodeStat, FrameEncoder, SlotState, VecEnv};
@@ -35,6 +37,37 @@ pub struct RunSpec {
     pub map: Option<String>,
     /// `sim` (the simulator) or `toy` (`envs::ToyLane`, for tests).
     pub env: String,
+    /// Which implementation trains the head. A run description without one predates the
+    /// fast path and was trained by burn, so it resumes with burn.
+    #[serde(default = "Backend::reference")]
+    pub backend: Backend,
+}
+
+/// The implementation of the rollout's forward passes and the PPO update. Both compute SB3
+/// MaskablePPO's update; they differ in floating-point rounding, so a run keeps its backend.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// `fastnet`: hand-written kernels, no autodiff tape; weights independent of the thread
+    /// count.
+    Fast,
+    /// burn's autodiff and Adam, the reference the fast path is tested against; its
+    /// weights depend on the thread count.
+    Burn,
+}
+
+impl Backend {
+    pub fn reference() -> Backend {
+        Backend::Burn
+    }
+
+    pub fn from_name(s: &str) -> Option<Backend> {
+        match s {
+            "fast" => Some(Backend::Fast),
+            "burn" => Some(Backend::Burn),
+            _ => None,
+        }
+    }
 }
 
 impl RunSpec {
@@ -98,6 +131,9 @@ pub struct Trainer {
     pub rows: Vec<UpdateRow>,
     train_dev: Device,
     infer_dev: Device,
+    /// The head's weights and Adam state on the fast backend (`head` then mirrors its weights
+    /// after every update, for checkpoints and export).
+    fast: Option<FastHead>,
 }
 
 /// Independent streams per purpose, so e.g. changing the minibatch count leaves routes alone.
@@ -120,12 +156,14 @@ impl Trainer {
     ) -> Result<Trainer, TrainError> {
         let action = spec.action_config()?;
         let (train_dev, infer_dev) = (train_device(), infer_device());
-        let enc = FrameEncoder::new(encoder, &infer_dev);
+        let enc = frame_encoder(encoder, &spec, &infer_dev);
         let head = Head::new(
             &spec.arch,
             action.action_count(),
             &mut Init::new(stream(spec.seed, 1).gen(), &train_dev),
         );
+        let fast = (spec.backend == Backend::Fast)
+            .then(|| FastHead::from_burn(&spec.arch, action.action_count(), &head));
         let mut rng_episode = stream(spec.seed, 2);
         let venv = VecEnv::new(
             factory,
@@ -151,6 +189,7 @@ impl Trainer {
             rows: Vec::new(),
             train_dev,
             infer_dev,
+            fast,
             spec,
         })
     }
@@ -163,6 +202,16 @@ impl Trainer {
         &self.enc.encoder
     }
 
+    /// Seconds spent stepping environments and encoding frames since the trainer was made.
+    pub fn rollout_phases(&self) -> (f64, f64) {
+        (self.venv.env_s, self.venv.encode_s)
+    }
+
+    /// The fast backend's update phases (None on burn).
+    pub fn update_phases(&self) -> Option<crate::fastnet::FastTimes> {
+        self.fast.as_ref().map(|f| f.times)
+    }
+
     /// Collects one rollout with the current policy (sampling, not argmax).
     fn collect(&mut self) -> (Rollout, Vec<f32>) {
         let (ne, ns) = (self.spec.ppo.n_envs, self.spec.ppo.n_steps);
@@ -171,27 +220,35 @@ impl Trainer {
         let n_actions = self.action.action_count();
         let head = self.head.valid();
         let mut buf = Rollout::new(ne, ns, stack * l);
-        let forward = |venv: &VecEnv, buf: &mut Rollout| {
+        let infer_dev = self.infer_dev.clone();
+        let forward = |venv: &VecEnv, fast: &mut Option<FastHead>, buf: &mut Rollout| {
             let (mut lat, mut sc, mut masks) = (Vec::new(), Vec::new(), Vec::new());
             venv.observe(&mut lat, &mut sc, &mut masks);
-            let lt = Tensor::<3>::from_data(
-                TensorData::new(lat.clone(), [ne, stack, l]),
-                &self.infer_dev,
-            );
-            let st = Tensor::<2>::from_data(
-                TensorData::new(sc.iter().flatten().copied().collect::<Vec<f32>>(), [ne, 5]),
-                &self.infer_dev,
-            );
-            let (logits, values) = head.forward(lt, st);
             let valid: Vec<_> = masks.iter().map(|m| m.valid).collect();
-            let logp = to_vec(masked_log_probs(logits, &valid, n_actions));
+            let (logp, values) = if let Some(f) = fast {
+                let (mut logits, mut values) = (Vec::new(), Vec::new());
+                f.infer(&lat, &sc, &mut logits, &mut values);
+                (fast_log_probs(&logits, &valid, n_actions), values)
+            } else {
+                let lt = Tensor::<3>::from_data(
+                    TensorData::new(lat.clone(), [ne, stack, l]),
+                    &infer_dev,
+                );
+                let flat: Vec<f32> = sc.iter().flatten().copied().collect();
+                let st = Tensor::<2>::from_data(TensorData::new(flat, [ne, 5]), &infer_dev);
+                let (logits, values) = head.forward(lt, st);
+                (
+                    to_vec(masked_log_probs(logits, &valid, n_actions)),
+                    to_vec(values),
+                )
+            };
             buf.latents.extend_from_slice(&lat);
             buf.scalars.extend_from_slice(&sc);
             buf.masks.extend_from_slice(&valid);
-            (logp, to_vec(values))
+            (logp, values)
         };
         for _ in 0..ns {
-            let (logp, values) = forward(&self.venv, &mut buf);
+            let (logp, values) = forward(&self.venv, &mut self.fast, &mut buf);
             let mut actions = Vec::with_capacity(ne);
             for e in 0..ne {
                 let row = &logp[e * n_actions..(e + 1) * n_actions];
@@ -219,7 +276,7 @@ impl Trainer {
         }
         // Bootstrap values of the observation after the last step.
         let mut scratch = Rollout::new(ne, 1, stack * l);
-        let (_, last_values) = forward(&self.venv, &mut scratch);
+        let (_, last_values) = forward(&self.venv, &mut self.fast, &mut scratch);
         self.steps += (ne * ns) as u64;
         (buf, last_values)
     }
@@ -239,17 +296,22 @@ impl Trainer {
             &mut self.head,
             Head::new(&self.spec.arch, 1, &mut Init::new(0, &self.infer_dev)),
         );
-        let (head, stats) = update(
-            head,
-            &mut self.optim,
-            &buf,
-            &cfg,
-            self.action.action_count(),
-            self.spec.arch.stack as usize,
-            lr,
-            &mut self.rng_shuffle,
-            &self.train_dev,
-        );
+        let (head, stats) = if let Some(f) = &mut self.fast {
+            let stats = f.update(&buf, &cfg, lr, &mut self.rng_shuffle);
+            (f.to_burn(head), stats)
+        } else {
+            update(
+                head,
+                &mut self.optim,
+                &buf,
+                &cfg,
+                self.action.action_count(),
+                self.spec.arch.stack as usize,
+                lr,
+                &mut self.rng_shuffle,
+                &self.train_dev,
+            )
+        };
         self.head = head;
         let update_s = t1.elapsed().as_secs_f64();
         self.updates += 1;
@@ -308,10 +370,15 @@ impl Trainer {
             .clone()
             .save_file(&p)
             .map_err(|e| record_err(&p, "the policy head", e))?;
-        let p = tmp.join("optim.bpk");
-        self.optim
-            .save(&p)
-            .map_err(|e| record_err(&p, "the optimizer state", e))?;
+        if let Some(f) = &self.fast {
+            let p = tmp.join(ADAM_FILE);
+            std::fs::write(&p, f.adam.to_bytes()).map_err(io_err(&p))?;
+        } else {
+            let p = tmp.join("optim.bpk");
+            self.optim
+                .save(&p)
+                .map_err(|e| record_err(&p, "the optimizer state", e))?;
+        }
         let state = TrainState {
             version: STATE_VERSION,
             steps: self.steps,
@@ -340,7 +407,7 @@ impl Trainer {
         let ck = checkpoint::latest(dir)?;
         let (train_dev, infer_dev) = (train_device(), infer_device());
         let encoder = load_encoder(&dir.join("encoder.bpk"), &spec.arch, &infer_dev)?;
-        let enc = FrameEncoder::new(&encoder, &infer_dev);
+        let enc = frame_encoder(&encoder, &spec, &infer_dev);
         let p = ck.join("head.bpk");
         let head = Head::new(
             &spec.arch,
@@ -349,10 +416,23 @@ impl Trainer {
         )
         .try_load_file(&p)
         .map_err(|e| record_err(&p, "the policy head", e))?;
-        let p = ck.join("optim.bpk");
-        let optim = optimizer()
-            .load(&p)
-            .map_err(|e| record_err(&p, "the optimizer state", e))?;
+        let (optim, fast) = if spec.backend == Backend::Fast {
+            let p = ck.join(ADAM_FILE);
+            let layout = HeadLayout::new(&spec.arch, action.action_count());
+            let bytes = std::fs::read(&p).map_err(io_err(&p))?;
+            let adam = Adam::from_bytes(&bytes, layout.len, &p)?;
+            let params = layout.flatten(&head);
+            (
+                optimizer(),
+                Some(FastHead::with(layout, params, Some(adam))),
+            )
+        } else {
+            let p = ck.join("optim.bpk");
+            let optim = optimizer()
+                .load(&p)
+                .map_err(|e| record_err(&p, "the optimizer state", e))?;
+            (optim, None)
+        };
         let p = ck.join("state.json");
         let st: TrainState = read_json(&p, "a training state (state.json)")?;
         if st.version != STATE_VERSION {
@@ -386,7 +466,18 @@ impl Trainer {
             rows: st.rows,
             train_dev,
             infer_dev,
+            fast,
         })
+    }
+}
+
+/// The fast backend's optimizer state in a checkpoint (burn's is `optim.bpk`).
+const ADAM_FILE: &str = "adam.bin";
+
+fn frame_encoder(encoder: &Encoder, spec: &RunSpec, dev: &Device) -> FrameEncoder {
+    match spec.backend {
+        Backend::Fast => FrameEncoder::fast(encoder, &spec.arch, dev),
+        Backend::Burn => FrameEncoder::new(encoder, dev),
     }
 }
 
@@ -448,6 +539,7 @@ mod tests {
                 threads: 2,
                 map: None,
                 env: "toy".into(),
+                backend: Backend::Fast,
             };
             let enc = Encoder::new(&arch, &mut Init::new(2, &infer_device()));
             let factory = |_i: usize| Box::new(ToyLane::default()) as Box<dyn DrivingEnv>;

@@ -98,6 +98,66 @@ fn gather<T: Copy>(v: &[T], idx: &[usize]) -> Vec<T> {
     idx.iter().map(|&i| v[i]).collect()
 }
 
+/// The burn graph of the PPO loss on the minibatch `mb` of `buf` (advantages `adv`, already
+/// normalised): the total loss to differentiate and its three parts and log-ratios, detached.
+#[allow(clippy::too_many_arguments)]
+pub fn minibatch_loss(
+    head: &Head,
+    buf: &Rollout,
+    mb: &[usize],
+    adv: &[f32],
+    cfg: &PpoConfig,
+    n_actions: usize,
+    stack: usize,
+    device: &Device,
+) -> (Tensor<1>, UpdateStats, Vec<f32>) {
+    let b = mb.len();
+    let per = buf.latent_len; // the whole stack of one step
+    let l = per / stack;
+    let mut lat = Vec::with_capacity(b * per);
+    for &i in mb {
+        lat.extend_from_slice(&buf.latents[i * per..(i + 1) * per]);
+    }
+    let lat = Tensor::<3>::from_data(TensorData::new(lat, [b, stack, l]), device);
+    let sc: Vec<f32> = mb.iter().flat_map(|&i| buf.scalars[i]).collect();
+    let sc = Tensor::<2>::from_data(TensorData::new(sc, [b, 5]), device);
+    let masks = gather(&buf.masks, mb);
+    let acts: Vec<i64> = mb.iter().map(|&i| buf.actions[i] as i64).collect();
+    let acts = Tensor::<2, Int>::from_data(TensorData::new(acts, [b, 1]), device);
+    let old_logp = gather(&buf.logp, mb);
+    let ret = gather(&buf.returns, mb);
+
+    let (logits, values) = head.forward(lat, sc);
+    // No tensor of the graph feeds more than two others: burn sums a node's incoming
+    // gradients in an order that can vary between runs, and only a sum of two is
+    // order-independent in floating point (resume must be bit-identical).
+    let masked = masked_logits(logits, &masks, n_actions);
+    let probs = softmax(masked.clone(), 1);
+    let logp_all = log_softmax(masked, 1);
+    let logp = logp_all.clone().gather(1, acts).reshape([b]);
+    // Masked entries have p == 0 exactly, so they add 0 * (-1e8) = 0.
+    let entropy = (probs * logp_all).sum_dim(1).reshape([b]).neg();
+    let old = Tensor::<1>::from_data(TensorData::new(old_logp, [b]), device);
+    let log_ratio = logp.clone() - old;
+    let ratio = log_ratio.clone().exp();
+    let adv_t = Tensor::<1>::from_data(TensorData::new(adv.to_vec(), [b]), device);
+    let surr1 = ratio.clone() * adv_t.clone();
+    let surr2 = ratio.clone().clamp(1.0 - cfg.clip, 1.0 + cfg.clip) * adv_t;
+    let policy_loss = surr1.min_pair(surr2).mean().neg();
+    let ret_t = Tensor::<1>::from_data(TensorData::new(ret, [b]), device);
+    let value_loss = (ret_t - values).square().mean();
+    let entropy_mean = entropy.mean();
+    let loss = policy_loss.clone() + value_loss.clone().mul_scalar(cfg.vf_coef)
+        - entropy_mean.clone().mul_scalar(cfg.ent_coef);
+    let parts = UpdateStats {
+        policy_loss: to_vec(policy_loss.detach())[0] as f64,
+        value_loss: to_vec(value_loss.detach())[0] as f64,
+        entropy: to_vec(entropy_mean.detach())[0] as f64,
+        ..UpdateStats::default()
+    };
+    (loss, parts, to_vec(log_ratio.detach()))
+}
+
 /// Runs the update, returning the trained head and the stats.
 #[allow(clippy::too_many_arguments)]
 pub fn update(
@@ -112,64 +172,20 @@ pub fn update(
     device: &Device,
 ) -> (Head, UpdateStats) {
     let n = buf.len();
-    let per = buf.latent_len; // the whole stack of one step
-    let l = per / stack;
     let mut stats = UpdateStats::default();
     let mut count = 0usize;
     let mut order: Vec<usize> = (0..n).collect();
+    let mut adv = Vec::new();
     for _ in 0..cfg.epochs {
         order.shuffle(rng);
         for mb in order.chunks(cfg.minibatch) {
             let b = mb.len();
-            let mut lat = Vec::with_capacity(b * per);
-            for &i in mb {
-                lat.extend_from_slice(&buf.latents[i * per..(i + 1) * per]);
-            }
-            let lat = Tensor::<3>::from_data(TensorData::new(lat, [b, stack, l]), device);
-            let sc: Vec<f32> = mb.iter().flat_map(|&i| buf.scalars[i]).collect();
-            let sc = Tensor::<2>::from_data(TensorData::new(sc, [b, 5]), device);
-            let masks = gather(&buf.masks, mb);
-            let acts: Vec<i64> = mb.iter().map(|&i| buf.actions[i] as i64).collect();
-            let acts = Tensor::<2, Int>::from_data(TensorData::new(acts, [b, 1]), device);
-            let old_logp = gather(&buf.logp, mb);
-            // Advantage normalisation per minibatch (torch's unbiased std, eps 1e-8).
-            let mut adv = gather(&buf.advantages, mb);
-            if b > 1 {
-                let m = adv.iter().map(|a| *a as f64).sum::<f64>() / b as f64;
-                let var = adv.iter().map(|a| (*a as f64 - m).powi(2)).sum::<f64>() / (b - 1) as f64;
-                let sd = var.sqrt();
-                adv.iter_mut()
-                    .for_each(|a| *a = ((*a as f64 - m) / (sd + 1e-8)) as f32);
-            }
-            let ret = gather(&buf.returns, mb);
-
-            let (logits, values) = head.forward(lat, sc);
-            // No tensor of the graph feeds more than two others: burn sums a node's incoming
-            // gradients in an order that can vary between runs, and only a sum of two is
-            // order-independent in floating point (resume must be bit-identical).
-            let masked = masked_logits(logits, &masks, n_actions);
-            let probs = softmax(masked.clone(), 1);
-            let logp_all = log_softmax(masked, 1);
-            let logp = logp_all.clone().gather(1, acts).reshape([b]);
-            // Masked entries have p == 0 exactly, so they add 0 * (-1e8) = 0.
-            let entropy = (probs * logp_all).sum_dim(1).reshape([b]).neg();
-            let old = Tensor::<1>::from_data(TensorData::new(old_logp.clone(), [b]), device);
-            let log_ratio = logp.clone() - old;
-            let ratio = log_ratio.clone().exp();
-            let adv_t = Tensor::<1>::from_data(TensorData::new(adv, [b]), device);
-            let surr1 = ratio.clone() * adv_t.clone();
-            let surr2 = ratio.clone().clamp(1.0 - cfg.clip, 1.0 + cfg.clip) * adv_t;
-            let policy_loss = surr1.min_pair(surr2).mean().neg();
-            let ret_t = Tensor::<1>::from_data(TensorData::new(ret, [b]), device);
-            let value_loss = (ret_t - values).square().mean();
-            let entropy_mean = entropy.mean();
-            let loss = policy_loss.clone() + value_loss.clone().mul_scalar(cfg.vf_coef)
-                - entropy_mean.clone().mul_scalar(cfg.ent_coef);
-
-            let lr_v = to_vec(log_ratio.detach());
-            stats.policy_loss += to_vec(policy_loss.detach())[0] as f64;
-            stats.value_loss += to_vec(value_loss.detach())[0] as f64;
-            stats.entropy += to_vec(entropy_mean.detach())[0] as f64;
+            crate::fastnet::update::normalised_advantages(buf, mb, &mut adv);
+            let (loss, parts, lr_v) =
+                minibatch_loss(&head, buf, mb, &adv, cfg, n_actions, stack, device);
+            stats.policy_loss += parts.policy_loss;
+            stats.value_loss += parts.value_loss;
+            stats.entropy += parts.entropy;
             let kl: f64 = lr_v
                 .iter()
                 .map(|r| ((*r as f64).exp() - 1.0) - *r as f64)
