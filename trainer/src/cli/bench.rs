@@ -4,7 +4,8 @@ use std::sync::Arc;
 
 /// Measure simulator steps/s (one thread, BEV + reward, Town07 if ../shared/maps has it,
 /// else the default map), the runtime's step latency on a paper-architecture policy (random
-/// weights, single thread, after warm-up) and trainer throughput. `--json` prints one object;
+/// weights, single thread, after warm-up) and the trainer's end-to-end steps per second on
+/// whole updates of `--preset` with the share of each phase. `--json` prints one object;
 /// both say which build profile was measured (a debug build warns loudly).
 #[derive(clap::Args)]
 pub struct Args {
@@ -20,6 +21,23 @@ pub struct Args {
     /// Skip the trainer measurement (it takes the longest).
     #[arg(long)]
     pub no_trainer: bool,
+    /// The trainer measurement's preset: paper (8,192-step updates) or small (2,048).
+    #[arg(long, default_value = "paper", value_parser = ["paper", "small"])]
+    pub preset: String,
+    /// The trainer's implementation of the head's training: fast or burn (the reference).
+    #[arg(long, default_value = "fast", value_parser = ["fast", "burn"])]
+    pub backend: String,
+    /// Whole PPO updates to time after one warm-up [default: paper 2, small 6].
+    #[arg(long)]
+    pub updates: Option<usize>,
+    /// Worker threads for the trainer (and the peer figures).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Only the figures of the PyTorch peer (../shared/peers/torch_head.py) on the paper
+    /// network's fast path: minibatch of 256, encoder forward at batch 1/8/64, one policy
+    /// step. `scripts/peer-torch.sh` runs both and prints the ratio.
+    #[arg(long)]
+    pub peer: bool,
 }
 
 /// The cargo profile this binary was built with: figures from a debug build are several times
@@ -39,6 +57,15 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
              than the project's. Measure with `cargo run --release -p trainer --bin reins -- bench` !!!!!"
         );
     }
+    if a.peer {
+        trainer::nn::set_threads(a.threads);
+        out.insert("threads".into(), a.threads.into());
+        for (k, v) in trainer::fastnet::peer::peer_figures() {
+            out.insert(k, v.into());
+        }
+        print_out(&out, a.json);
+        return Ok(ExitCode::SUCCESS);
+    }
     let policy = trainer::golden::policy_for(
         &trainer::arch::ArchSpec::paper(),
         runtime::actions::ActionConfig::Rel05,
@@ -57,34 +84,53 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     out.insert("sim_steps_per_s".into(), sps.into());
     out.insert("sim_map".into(), map_name.into());
     if !a.no_trainer {
-        out.extend(trainer_fields()?);
+        trainer::nn::set_threads(a.threads);
+        let updates = a.updates.unwrap_or(if a.preset == "paper" { 2 } else { 6 });
+        let backend = trainer::ppo::Backend::from_name(&a.backend).expect("clap checks it");
+        let map = (map_name != "default").then_some(map_name);
+        let b = trainer::ppo::bench::trainer_env_steps_per_s(
+            &a.preset, map, a.threads, backend, updates,
+        )?;
+        out.insert("trainer_map".into(), map_name.into());
+        out.extend(trainer_fields(&b)?);
     }
-    if a.json {
-        println!("{}", serde_json::Value::Object(out));
-    } else {
-        for (k, v) in &out {
-            println!("{k:<32} {v}");
-        }
-    }
+    print_out(&out, a.json);
     Ok(ExitCode::SUCCESS)
 }
-/// The paper preset's end-to-end training throughput and where its time goes.
-fn trainer_fields() -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {
-    let b = trainer::ppo::bench::trainer_env_steps_per_s(2)?;
-    match serde_json::to_value(&b)? {
-        serde_json::Value::Object(m) => Ok(m
-            .into_iter()
-            .map(|(k, v)| {
-                (
-                    if k.starts_with("trainer_") {
-                        k
-                    } else {
-                        format!("trainer_{k}")
-                    },
-                    v,
-                )
-            })
-            .collect()),
-        _ => unreachable!("a struct serialises to an object"),
+
+fn print_out(out: &serde_json::Map<String, serde_json::Value>, json: bool) {
+    if json {
+        println!("{}", serde_json::Value::Object(out.clone()));
+    } else {
+        for (k, v) in out {
+            println!("{k:<40} {v}");
+        }
     }
+}
+/// The trainer's figures, each key prefixed `trainer_` (phases flattened).
+fn trainer_fields(
+    b: &trainer::ppo::bench::TrainerBench,
+) -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {
+    let mut out = serde_json::Map::new();
+    let serde_json::Value::Object(m) = serde_json::to_value(b)? else {
+        unreachable!("a struct serialises to an object")
+    };
+    for (k, v) in m {
+        match v {
+            serde_json::Value::Object(phases) => {
+                for (p, us) in phases {
+                    out.insert(format!("trainer_{k}_{p}"), us);
+                }
+            }
+            v => {
+                let k = if k.starts_with("trainer_") {
+                    k
+                } else {
+                    format!("trainer_{k}")
+                };
+                out.insert(k, v);
+            }
+        }
+    }
+    Ok(out)
 }

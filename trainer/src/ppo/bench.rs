@@ -1,13 +1,10 @@
 //! `trainer_env_steps_per_s` for `reins bench`: end-to-end environment steps per second of a
-//! preset's training loop (rollout + its epochs of minibatch updates), from a short window.
-//!
-//! A full `paper` update is 8192 steps and 480 minibatch steps (about a minute here), so the
-//! bench runs the preset's real network, environments and minibatch size on a shorter
-//! rollout, times rollout per step and update per minibatch separately, and combines them
-//! with the preset's real ratio (epochs * rollout / minibatch minibatches per rollout).
+//! preset's real training loop (its network, environments, rollout length, epochs and
+//! minibatch size), measured over whole updates after one warm-up update, with the share of
+//! each phase.
 
 use super::config::PpoConfig;
-use super::trainer::{RunSpec, TrainError, Trainer};
+use super::trainer::{Backend, RunSpec, TrainError, Trainer};
 use crate::arch::ArchSpec;
 use crate::envs::EnvFactory;
 use crate::nn::encoder::Encoder;
@@ -15,36 +12,55 @@ use crate::nn::infer_device;
 use crate::nn::init::Init;
 use serde::Serialize;
 
+/// Microseconds per environment step of the real loop, by phase.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PhaseUs {
+    /// Simulator step, BEV render and reward, all environments in parallel.
+    pub env_step: f64,
+    /// The frozen encoder on each new frame.
+    pub encode: f64,
+    /// The rest of the rollout: head forward, sampling, buffer copies, GAE.
+    pub rollout_other: f64,
+    /// The minibatch gradients, wall time (gather, forward, loss, backward, in parallel).
+    pub minibatch_grad: f64,
+    /// Thread time in the head's forward and backward passes (fast backend).
+    pub forward_thread: f64,
+    pub backward_thread: f64,
+    /// Summing chunk gradients, clipping and Adam (fast backend).
+    pub reduce: f64,
+    pub adam: f64,
+    /// The rest of the update: shuffles, advantage normalisation, copying the weights back to
+    /// burn, thread hand-offs.
+    pub update_other: f64,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct TrainerBench {
     pub preset: String,
-    /// End-to-end steps per second of the preset's real loop.
+    pub backend: String,
+    pub threads: usize,
+    /// End-to-end steps per second over the measured updates.
     pub trainer_env_steps_per_s: f64,
-    /// Rollout only (sim step, frame encode, head forward, sampling), per env step.
-    pub rollout_ms_per_step: f64,
-    /// One minibatch forward + backward + clip + Adam.
-    pub update_ms_per_minibatch: f64,
-    /// Shares of the time per env step of the real loop.
+    pub measured_updates: usize,
+    pub measured_steps: u64,
     pub rollout_share: f64,
     pub update_share: f64,
-    pub measured_steps: usize,
-    pub measured_minibatches: usize,
+    /// One minibatch's gradient + clip + Adam, milliseconds.
+    pub update_ms_per_minibatch: f64,
+    pub phase_us_per_step: PhaseUs,
 }
 
-/// Measures `preset` with `steps_per_env` rollout steps per environment and two epochs.
+/// Runs one warm-up update and then `updates` real updates of `preset`.
 pub fn trainer_bench(
     preset: &str,
     factory: &EnvFactory,
-    steps_per_env: usize,
     threads: usize,
+    backend: Backend,
+    updates: usize,
 ) -> Result<TrainerBench, TrainError> {
-    let arch = ArchSpec::by_name(preset)
-        .ok_or_else(|| TrainError::UnknownConfig(format!("preset {preset}")))?;
-    let real = PpoConfig::by_name(preset)
-        .ok_or_else(|| TrainError::UnknownConfig(format!("preset {preset}")))?;
-    let mut ppo = real.clone();
-    ppo.n_steps = steps_per_env;
-    ppo.epochs = 2;
+    let unknown = || TrainError::UnknownConfig(format!("preset {preset}"));
+    let arch = ArchSpec::by_name(preset).ok_or_else(unknown)?;
+    let ppo = PpoConfig::by_name(preset).ok_or_else(unknown)?;
     let spec = RunSpec {
         arch: arch.clone(),
         config: "rel-0.5".into(),
@@ -54,31 +70,65 @@ pub fn trainer_bench(
         threads,
         map: None,
         env: "bench".into(),
+        backend,
     };
     let encoder = Encoder::new(&arch, &mut Init::new(1, &infer_device()));
     let mut tr = Trainer::new(spec, &encoder, factory)?;
-    tr.step_update(); // warm-up: allocations, first-touch
-    let row = tr.step_update();
-    let steps = ppo.rollout();
-    let minibatches = ppo.epochs * steps.div_ceil(ppo.minibatch);
-    let r = row.rollout_s / steps as f64;
-    let m = row.update_s / minibatches as f64;
-    let update_per_step = real.epochs as f64 * m / real.minibatch as f64;
-    let per_step = r + update_per_step;
+    tr.step_update(); // warm-up: allocations, first touch, the pool's threads
+    let (env0, enc0) = tr.rollout_phases();
+    let fast0 = tr.update_phases().unwrap_or_default();
+    let (mut rollout_s, mut update_s) = (0.0, 0.0);
+    for _ in 0..updates.max(1) {
+        let row = tr.step_update();
+        rollout_s += row.rollout_s;
+        update_s += row.update_s;
+    }
+    let steps = (updates.max(1) * ppo.rollout()) as u64;
+    let (env1, enc1) = tr.rollout_phases();
+    let f = tr.update_phases().unwrap_or_default();
+    let us = |s: f64| s * 1e6 / steps as f64;
+    let minibatches = updates.max(1) * ppo.epochs * ppo.rollout().div_ceil(ppo.minibatch);
+    let grad = f.grad_wall_s - fast0.grad_wall_s;
+    let (reduce, adam) = (f.reduce_s - fast0.reduce_s, f.adam_s - fast0.adam_s);
+    let fast = backend == Backend::Fast;
+    let phases = PhaseUs {
+        env_step: us(env1 - env0),
+        encode: us(enc1 - enc0),
+        rollout_other: us(rollout_s - (env1 - env0) - (enc1 - enc0)),
+        minibatch_grad: us(grad),
+        forward_thread: us(f.forward_s - fast0.forward_s),
+        backward_thread: us(f.backward_s - fast0.backward_s),
+        reduce: us(reduce),
+        adam: us(adam),
+        update_other: if fast {
+            us(update_s - grad - reduce - adam)
+        } else {
+            f64::NAN
+        },
+    };
+    let total = rollout_s + update_s;
     Ok(TrainerBench {
         preset: preset.to_string(),
-        trainer_env_steps_per_s: 1.0 / per_step,
-        rollout_ms_per_step: r * 1e3,
-        update_ms_per_minibatch: m * 1e3,
-        rollout_share: r / per_step,
-        update_share: update_per_step / per_step,
+        backend: format!("{backend:?}").to_lowercase(),
+        threads,
+        trainer_env_steps_per_s: steps as f64 / total,
+        measured_updates: updates.max(1),
         measured_steps: steps,
-        measured_minibatches: minibatches,
+        rollout_share: rollout_s / total,
+        update_share: update_s / total,
+        update_ms_per_minibatch: update_s * 1e3 / minibatches as f64,
+        phase_us_per_step: phases,
     })
 }
 
-/// `trainer_env_steps_per_s` of the paper preset on the simulator's default map.
-pub fn trainer_env_steps_per_s(threads: usize) -> Result<TrainerBench, TrainError> {
-    let factory = crate::sim_env::sim_factory(None).map_err(|e| TrainError::Env(e.to_string()))?;
-    trainer_bench("paper", &*factory, 64, threads)
+/// The bench on `map` (a name or path; None: the built-in default map).
+pub fn trainer_env_steps_per_s(
+    preset: &str,
+    map: Option<&str>,
+    threads: usize,
+    backend: Backend,
+    updates: usize,
+) -> Result<TrainerBench, TrainError> {
+    let factory = crate::sim_env::sim_factory(map).map_err(|e| TrainError::Env(e.to_string()))?;
+    trainer_bench(preset, &*factory, threads, backend, updates)
 }
