@@ -39,6 +39,8 @@ enum Command {
     Study(cli::study::Args),
     /// Measure simulator, runtime and trainer throughput.
     Bench(cli::bench::Args),
+    /// Overlay training curves of several runs in one picture.
+    Curves(cli::curves::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -61,6 +63,7 @@ fn main() -> std::process::ExitCode {
         Command::Map(a) => cli::map::run(a),
         Command::Eval(a) => cli::eval::run(a),
         Command::Bench(a) => cli::bench::run(a),
+        Command::Curves(a) => cli::curves::run(a),
     };
     match result {
         Ok(code) => code,

@@ -1,5 +1,6 @@
 pub mod bench;
 pub mod bench_runtime;
+pub mod curves;
 pub mod drive;
 pub mod drive_random;
 pub mod eval;
