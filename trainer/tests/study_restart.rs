@@ -2,7 +2,8 @@
 //! as one never stopped. Runs the real `reins study` binary twice on the tiny preset and the
 //! default map: once straight through, once killed (SIGKILL) while its first run is training
 //! and then restarted; the report, every run's policy file and evaluation, and the training
-//! curves (all but the timing columns) must be identical.
+//! curves (all but the timing columns) must be identical. Also pins the results folder's
+//! layout: a run appears there whole, only once evaluated.
 
 use std::path::Path;
 use std::process::{Child, Command};
@@ -10,7 +11,7 @@ use std::time::{Duration, Instant};
 
 const CONFIGS: &str = "rel-0.5,fix-101";
 
-fn study(out: &Path) -> Command {
+fn study(out: &Path, work: &Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_reins"));
     c.args([
         "study",
@@ -29,14 +30,16 @@ fn study(out: &Path) -> Command {
         "--out",
     ])
     .arg(out)
+    .arg("--work")
+    .arg(work)
     .env("REINS_REVISION", "study-restart-test")
     .stdout(std::process::Stdio::null())
     .stderr(std::process::Stdio::null());
     c
 }
 
-fn run_to_end(out: &Path) {
-    let o = study(out)
+fn run_to_end(out: &Path, work: &Path) {
+    let o = study(out, work)
         .stderr(std::process::Stdio::piped())
         .output()
         .expect("reins study starts");
@@ -50,8 +53,8 @@ fn run_to_end(out: &Path) {
 }
 
 /// Kills `child` once the first run has a checkpoint past the start, i.e. mid-training.
-fn kill_mid_training(mut child: Child, out: &Path) -> bool {
-    let latest = out.join("runs/rel-0.5-s0/ckpt/LATEST");
+fn kill_mid_training(mut child: Child, work: &Path) -> bool {
+    let latest = work.join("runs/rel-0.5-s0/ckpt/LATEST");
     let t0 = Instant::now();
     while t0.elapsed() < Duration::from_secs(120) {
         if let Ok(name) = std::fs::read_to_string(&latest) {
@@ -85,26 +88,39 @@ fn curve_without_timing(p: &Path) -> Vec<String> {
 #[test]
 fn a_killed_and_restarted_study_matches_an_uninterrupted_one() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    run_to_end(a.path());
+    let (wa, wb) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    run_to_end(a.path(), wa.path());
 
-    let child = study(b.path()).spawn().unwrap();
-    let killed = kill_mid_training(child, b.path());
+    let child = study(b.path(), wb.path()).spawn().unwrap();
+    let killed = kill_mid_training(child, wb.path());
     assert!(
         killed,
         "the study finished before it could be killed mid-training"
     );
     assert!(
-        !b.path().join("runs/rel-0.5-s0/train.done").exists(),
-        "killed mid-training, the first run must not be marked done"
+        !b.path().join("runs/rel-0.5-s0").exists(),
+        "killed mid-training, the first run must not be in the results folder"
     );
-    run_to_end(b.path());
+    run_to_end(b.path(), wb.path());
+    for f in [
+        "command.txt",
+        "curves.png",
+        "curves.svg",
+        "encoder/encoder.bpk",
+    ] {
+        assert!(b.path().join(f).exists(), "the results folder has no {f}");
+    }
+    assert!(
+        !b.path().join("runs/rel-0.5-s0/ckpt").exists(),
+        "checkpoints must stay in the working folder"
+    );
 
     let read = |d: &Path, f: &str| {
         std::fs::read(d.join(f)).unwrap_or_else(|e| panic!("{}/{f}: {e}", d.display()))
     };
     assert_eq!(
-        String::from_utf8(read(a.path(), "report/report.md")).unwrap(),
-        String::from_utf8(read(b.path(), "report/report.md")).unwrap(),
+        String::from_utf8(read(a.path(), "report.md")).unwrap(),
+        String::from_utf8(read(b.path(), "report.md")).unwrap(),
         "report.md differs"
     );
     for run in ["rel-0.5-s0", "fix-101-s0"] {
@@ -115,8 +131,8 @@ fn a_killed_and_restarted_study_matches_an_uninterrupted_one() {
             "{run}: policy files differ"
         );
         assert_eq!(
-            String::from_utf8(read(a.path(), &format!("{r}/eval/eval.json"))).unwrap(),
-            String::from_utf8(read(b.path(), &format!("{r}/eval/eval.json"))).unwrap(),
+            String::from_utf8(read(a.path(), &format!("{r}/eval.json"))).unwrap(),
+            String::from_utf8(read(b.path(), &format!("{r}/eval.json"))).unwrap(),
             "{run}: evaluations differ"
         );
         assert_eq!(
@@ -125,4 +141,20 @@ fn a_killed_and_restarted_study_matches_an_uninterrupted_one() {
             "{run}: training curves differ"
         );
     }
+
+    // The results folder alone is a finished study: run again from it with an empty working
+    // folder (a fresh clone), nothing is retrained and the report comes out the same.
+    let fresh = tempfile::tempdir().unwrap();
+    let before = read(a.path(), "report.md");
+    std::fs::remove_file(a.path().join("report.md")).unwrap();
+    run_to_end(a.path(), fresh.path());
+    assert!(
+        !fresh.path().join("runs").exists(),
+        "a run already in the results folder was trained again"
+    );
+    assert_eq!(
+        String::from_utf8(before).unwrap(),
+        String::from_utf8(read(a.path(), "report.md")).unwrap(),
+        "the report rebuilt from the results folder differs"
+    );
 }

@@ -7,13 +7,16 @@ use runtime::actions::ActionConfig;
 use trainer::study::convergence::CurvePoint;
 use trainer::study::report::{self, RunResult};
 
-/// Train, export and evaluate every (configuration, seed) of the paper's comparison, each
-/// in DIR/runs/<config>-s<seed>/, then write DIR/report/: curves.png and curves.svg (mean and
-/// 95 % band over seeds), report.md (convergence table, evaluation tables with seed spread,
-/// and a summary against the paper's headline claims). A finished run is skipped and a run
-/// cut off resumes from its checkpoint, so the study can be stopped and restarted at any
-/// time. `--shard i/n` runs only runs i, i+n, i+2n, ...: several processes or machines can
-/// share DIR, and `reins study --report --out DIR` merges what they wrote.
+/// Train, export and evaluate every (configuration, seed) of the paper's comparison, then
+/// write the report. Two folders: WORK (`--work`) holds what training needs (checkpoints,
+/// the pretrained encoder); OUT (`--out`, meant to be committed) gets, per finished run,
+/// OUT/runs/<config>-s<seed>/ with run.json, train.csv, policy.rpol, eval.json and eval.md,
+/// moved in whole once the run is evaluated, plus OUT/encoder/encoder.bpk, OUT/command.txt,
+/// OUT/report.md, OUT/curves.png and OUT/curves.svg (mean and 95 % band over seeds). A run is
+/// done when OUT has it, so a study continues from a fresh clone of OUT; a run cut off resumes
+/// from its checkpoint in WORK. `--shard i/n` runs only runs i, i+n, i+2n, ...: several
+/// processes or machines can share the plan, and `reins study --report --out OUT` rebuilds the
+/// report from OUT alone.
 #[derive(clap::Args)]
 pub struct Args {
     /// `all` or a comma-separated list of labels (rel-0.5,f-0.5,...).
@@ -37,6 +40,9 @@ pub struct Args {
     /// Worker threads per run.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// The head's training implementation for new runs: fast or burn (see `reins train`).
+    #[arg(long, default_value = "fast", value_parser = ["fast", "burn"])]
+    pub backend: String,
     /// Run only this share of the runs: `i/n` (0-based).
     #[arg(long)]
     pub shard: Option<String>,
@@ -47,9 +53,25 @@ pub struct Args {
     /// run; without it the study pretrains one into DIR/encoder/ first.
     #[arg(long)]
     pub encoder: Option<PathBuf>,
-    /// Study folder.
+    /// The results folder (small files only; see above).
     #[arg(long)]
     pub out: PathBuf,
+    /// The working folder for checkpoints [default: runs/study/<name of --out>].
+    #[arg(long)]
+    pub work: Option<PathBuf>,
+}
+
+impl Args {
+    fn work_dir(&self) -> PathBuf {
+        self.work.clone().unwrap_or_else(|| {
+            let name = self
+                .out
+                .file_name()
+                .map(|n| n.to_os_string())
+                .unwrap_or_else(|| "study".into());
+            PathBuf::from("runs").join("study").join(name)
+        })
+    }
 }
 
 fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
@@ -86,8 +108,54 @@ fn run_dir(out: &Path, c: ActionConfig, seed: u64) -> PathBuf {
     out.join("runs").join(format!("{}-s{seed}", c.label()))
 }
 
+/// What a finished run leaves in the results folder.
+const PUBLISHED: [&str; 5] = [
+    "run.json",
+    "train.csv",
+    "policy.rpol",
+    "eval.json",
+    "eval.md",
+];
+
+/// A run is done when the results folder has all of it.
+fn published(out: &Path, c: ActionConfig, seed: u64) -> bool {
+    let d = run_dir(out, c, seed);
+    PUBLISHED.iter().all(|f| d.join(f).exists())
+}
+
+/// Copies a finished run's small files into OUT/runs/<id>/ through a temporary folder and a
+/// rename, so the results folder never holds half a run.
+fn publish(work_run: &Path, out: &Path, c: ActionConfig, seed: u64) -> anyhow::Result<()> {
+    let dst = run_dir(out, c, seed);
+    let parent = dst.parent().expect("runs/<id> has a parent");
+    std::fs::create_dir_all(parent)?;
+    let tmp = parent.join(format!(".{}-s{seed}.tmp", c.label()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp)?;
+    }
+    std::fs::create_dir_all(&tmp)?;
+    for (src, name) in [
+        (work_run.join("run.json"), "run.json"),
+        (work_run.join("train.csv"), "train.csv"),
+        (work_run.join("policy.rpol"), "policy.rpol"),
+        (work_run.join("eval").join("eval.json"), "eval.json"),
+        (work_run.join("eval").join("eval.md"), "eval.md"),
+    ] {
+        std::fs::copy(&src, tmp.join(name))
+            .with_context(|| format!("publishing {}", src.display()))?;
+    }
+    if dst.exists() {
+        std::fs::remove_dir_all(&dst)?;
+    }
+    std::fs::rename(&tmp, &dst)?;
+    Ok(())
+}
+
 fn one_run(a: &Args, c: ActionConfig, seed: u64, encoder: &Path) -> anyhow::Result<()> {
-    let dir = run_dir(&a.out, c, seed);
+    if published(&a.out, c, seed) {
+        return Ok(());
+    }
+    let dir = run_dir(&a.work_dir(), c, seed);
     let done = dir.join("train.done");
     if !done.exists() {
         // A folder with run.json but no checkpoint was cut off while starting: start again.
@@ -99,6 +167,7 @@ fn one_run(a: &Args, c: ActionConfig, seed: u64, encoder: &Path) -> anyhow::Resu
             seed,
             map: Some(a.map.clone()),
             threads: a.threads,
+            backend: a.backend.clone(),
             encoder: (!resume).then(|| encoder.to_path_buf()),
             env: "sim".into(),
             routes: "paper".into(),
@@ -133,7 +202,7 @@ fn one_run(a: &Args, c: ActionConfig, seed: u64, encoder: &Path) -> anyhow::Resu
             out: dir.join("eval"),
         })?;
     }
-    Ok(())
+    publish(&dir, &a.out, c, seed)
 }
 
 fn read_curve(path: &Path) -> anyhow::Result<Vec<CurvePoint>> {
@@ -159,41 +228,97 @@ fn read_curve(path: &Path) -> anyhow::Result<Vec<CurvePoint>> {
         .collect()
 }
 
+/// The published runs in OUT, in the paper's order of configurations, seeds ascending; the
+/// report is a function of the results folder alone, whatever `--configs` trained them.
+fn published_runs(out: &Path) -> anyhow::Result<Vec<(ActionConfig, u64)>> {
+    let mut found = Vec::new();
+    let runs = out.join("runs");
+    if !runs.exists() {
+        return Ok(found);
+    }
+    for e in std::fs::read_dir(&runs).with_context(|| format!("reading {}", runs.display()))? {
+        let name = e?.file_name().to_string_lossy().into_owned();
+        let Some((label, seed)) = name.rsplit_once("-s") else {
+            continue;
+        };
+        let (Some(c), Ok(seed)) = (ActionConfig::from_label(label), seed.parse::<u64>()) else {
+            continue;
+        };
+        if published(out, c, seed) {
+            found.push((c, seed));
+        } else {
+            eprintln!(
+                "note: {} is incomplete; left out of the report",
+                runs.join(&name).display()
+            );
+        }
+    }
+    found.sort_by_key(|(c, s)| (c.id(), *s));
+    Ok(found)
+}
+
 fn write_report(a: &Args) -> anyhow::Result<()> {
     let mut runs = Vec::new();
-    for (c, seed) in plan(&a.configs, a.seeds)? {
+    // (preset, map) of the runs: one study compares action spaces on one preset and map.
+    let mut setting: Option<(String, String, PathBuf)> = None;
+    for (c, seed) in published_runs(&a.out)? {
         let dir = run_dir(&a.out, c, seed);
-        let csv = dir.join("train.csv");
-        if !csv.exists() {
-            eprintln!(
-                "note: {} has no train.csv yet; left out of the report",
-                dir.display()
-            );
-            continue;
+        let spec_path = dir.join("run.json");
+        let spec: trainer::ppo::RunSpec = serde_json::from_str(
+            &std::fs::read_to_string(&spec_path)
+                .with_context(|| format!("cannot read {}", spec_path.display()))?,
+        )
+        .with_context(|| format!("{}: not a run description", spec_path.display()))?;
+        let this = (
+            spec.arch.preset.clone(),
+            spec.map.clone().unwrap_or_else(|| "default".into()),
+        );
+        match &setting {
+            None => setting = Some((this.0, this.1, spec_path.clone())),
+            Some((p, m, first)) if (p, m) != (&this.0, &this.1) => bail!(
+                "{} is preset {} on map {}, but {} is preset {p} on map {m}: one study folder \
+                 holds one preset and map",
+                spec_path.display(),
+                this.0,
+                this.1,
+                first.display()
+            ),
+            Some(_) => {}
         }
-        let eval = std::fs::read_to_string(dir.join("eval").join("eval.json"))
+        let eval_path = dir.join("eval.json");
+        let eval = std::fs::read_to_string(&eval_path)
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-            .and_then(|v| eval_from_json(&v));
+            .and_then(|v| eval_from_json(&v))
+            .with_context(|| format!("{}: not an evaluation report", eval_path.display()))?;
         runs.push(RunResult {
             config: c.label().to_string(),
             seed,
-            curve: read_curve(&csv)?,
-            eval,
+            curve: read_curve(&dir.join("train.csv"))?,
+            eval: Some(eval),
         });
     }
-    let rdir = a.out.join("report");
-    std::fs::create_dir_all(&rdir)?;
+    let Some((preset, map, _)) = setting else {
+        bail!(
+            "{} holds no finished run (OUT/runs/<config>-s<seed>/ with {}); train some with \
+             `reins study --out {}`",
+            a.out.display(),
+            PUBLISHED.join(", "),
+            a.out.display()
+        );
+    };
+    let rdir = a.out.clone();
     let curves = report::mean_curves(&runs);
     report::draw_curves(&curves, &rdir.join("curves.png"), &rdir.join("curves.svg"))
         .map_err(anyhow::Error::msg)?;
     let (conv, rates) = report::convergence_md(&curves);
     let md = format!(
-        "# reins study: {} runs ({} preset, map {})\n\n![curves](curves.png)\n\n{}\n{}\n{}",
+        "# reins study: {} runs ({preset} preset, map {map})\n\nThe commands that trained them \
+         are in command.txt; `reins study --report --out DIR` rebuilds this file from DIR.\n\n\
+         ![curves](curves.png)\n\n{}\n{}\n{}\n{}",
         runs.len(),
-        a.preset,
-        a.map,
         conv,
+        report::seed_spread_md(&runs, &curves),
         report::eval_md(&runs, &rates),
         report::summary_md(&runs, &rates)
     );
@@ -243,11 +368,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         // One encoder for the whole study (same preset, map and seed): every run compares
         // action spaces on the same features. Pretraining is deterministic, so shards that
         // race to write it write the same bytes.
-        let enc_dir = a.out.join("encoder");
-        let encoder = a
-            .encoder
-            .clone()
-            .unwrap_or_else(|| enc_dir.join("encoder.bpk"));
+        let enc_dir = a.work_dir().join("encoder");
+        let shipped = a.out.join("encoder").join("encoder.bpk");
+        // A results folder carries its encoder: a fresh clone continues with the same one.
+        let encoder = a.encoder.clone().unwrap_or_else(|| {
+            if shipped.exists() {
+                shipped.clone()
+            } else {
+                enc_dir.join("encoder.bpk")
+            }
+        });
         if a.encoder.is_some() && !encoder.exists() {
             bail!(
                 "--encoder {}: no such file; pretrain one with `reins pretrain --preset {} --out DIR`",
@@ -268,6 +398,24 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 threads: a.threads,
                 out: enc_dir.clone(),
             })?;
+        }
+        std::fs::create_dir_all(&a.out)?;
+        if !shipped.exists() {
+            std::fs::create_dir_all(shipped.parent().expect("encoder/ has a parent"))?;
+            std::fs::copy(&encoder, &shipped)
+                .with_context(|| format!("copying the encoder to {}", shipped.display()))?;
+        }
+        // Every invocation that trained into OUT (one per shard or machine), each once.
+        let line = format!(
+            "reins {}",
+            std::env::args().skip(1).collect::<Vec<_>>().join(" ")
+        );
+        let cmd_path = a.out.join("command.txt");
+        let mut cmds = std::fs::read_to_string(&cmd_path).unwrap_or_default();
+        if !cmds.lines().any(|l| l == line) {
+            cmds.push_str(&line);
+            cmds.push('\n');
+            trainer::eval_report::write_atomic(&cmd_path, cmds.as_bytes())?;
         }
         for (k, (c, seed)) in plan.iter().enumerate().filter(|(k, _)| k % n == i) {
             eprintln!(

@@ -269,6 +269,64 @@ pub fn summary_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64
     s
 }
 
+/// The convergence step of every seed on its own curve, against the seed-mean R_tgt, and how
+/// often Rel-0.5 beats F-0.5 seed for seed: whether the mean's ordering holds in each seed.
+pub fn seed_spread_md(
+    runs: &[RunResult],
+    curves: &BTreeMap<String, Vec<(u64, f64, f64)>>,
+) -> String {
+    let as_points: Vec<(String, Vec<CurvePoint>)> = curves
+        .iter()
+        .map(|(c, v)| {
+            let pts = v
+                .iter()
+                .map(|(s, m, _)| CurvePoint {
+                    steps: *s,
+                    mean_reward: *m,
+                })
+                .collect();
+            (c.clone(), pts)
+        })
+        .collect();
+    let target = convergence::TARGET_FRACTION * convergence::r_max(&as_points, None).unwrap_or(0.0);
+    let mut by: BTreeMap<String, Vec<(u64, Option<u64>)>> = BTreeMap::new();
+    for r in runs {
+        let t = convergence::steps_to_target(&r.curve, target, None);
+        by.entry(r.config.clone()).or_default().push((r.seed, t));
+    }
+    let fmt = |t: Option<u64>| t.map_or_else(|| "never".into(), |v| v.to_string());
+    let mut s = format!(
+        "## Convergence per seed\n\nT_i of each seed's own curve against the seed-mean R_tgt = {target:.2}.\n\n| method | T_i per seed (seed: steps) |\n|---|---|\n"
+    );
+    for (c, ts) in &by {
+        let cells: Vec<String> = ts
+            .iter()
+            .map(|(seed, t)| format!("{seed}: {}", fmt(*t)))
+            .collect();
+        let _ = writeln!(s, "| {} | {} |", paper_label(c), cells.join(", "));
+    }
+    if let (Some(rel), Some(f)) = (by.get("rel-0.5"), by.get("f-0.5")) {
+        let pairs: Vec<(Option<u64>, Option<u64>)> = rel
+            .iter()
+            .filter_map(|(seed, a)| f.iter().find(|(s2, _)| s2 == seed).map(|(_, b)| (*a, *b)))
+            .collect();
+        let wins = pairs
+            .iter()
+            .filter(|(a, b)| match (a, b) {
+                (Some(a), Some(b)) => a < b,
+                (Some(_), None) => true,
+                _ => false,
+            })
+            .count();
+        let _ = writeln!(
+            s,
+            "\nRel-0.5 reaches R_tgt before F-0.5 in {wins} of {} seeds.",
+            pairs.len()
+        );
+    }
+    s
+}
+
 /// Draws the seed-mean training curves with their 95 % bands, as PNG and SVG.
 pub fn draw_curves(
     curves: &BTreeMap<String, Vec<(u64, f64, f64)>>,
