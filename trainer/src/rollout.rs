@@ -159,6 +159,20 @@ impl VecEnv {
         self.slots.len()
     }
 
+    /// How many training routes an episode is drawn from (every slot has the same).
+    pub fn train_routes(&self) -> usize {
+        self.slots.first().map_or(0, |s| s.env.train_routes())
+    }
+
+    /// The training routes' names, in the order of [`EpisodeStat::route`].
+    pub fn route_names(&self) -> Vec<String> {
+        self.slots.first().map_or_else(Vec::new, |s| {
+            (0..s.env.train_routes())
+                .map(|k| s.env.route_name(k))
+                .collect()
+        })
+    }
+
     pub fn is_empty(&self) -> bool {
         self.slots.is_empty()
     }

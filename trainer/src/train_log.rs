@@ -42,6 +42,11 @@ pub struct UpdateRow {
     pub rollout_s: f64,
     #[serde(deserialize_with = "f64_or_nan")]
     pub update_s: f64,
+    /// Success rate per training route (B1..B4 in paper mode) over the same last 100
+    /// episodes; None where none of them was on that route. Written to sections.csv, not
+    /// train.csv, whose columns stay as they are.
+    #[serde(default)]
+    pub section_success: Vec<Option<f64>>,
 }
 
 pub const CSV_HEADER: &str = "update,steps,mean_reward,mean_len,success_rate,episodes,policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,lr,env_steps_per_s,rollout_s,update_s";
@@ -76,6 +81,27 @@ pub fn write_csv(path: &Path, rows: &[UpdateRow]) -> std::io::Result<()> {
     s.push('\n');
     for r in rows {
         s.push_str(&r.csv());
+        s.push('\n');
+    }
+    crate::checkpoint::write_atomic(path, s.as_bytes())
+}
+
+/// Writes sections.csv: update, steps and one success-rate column per training route
+/// (empty where the last 100 episodes had none on it). Temp file, then rename.
+pub fn write_sections_csv(
+    path: &Path,
+    names: &[String],
+    rows: &[UpdateRow],
+) -> std::io::Result<()> {
+    let mut s = format!("update,steps,{}\n", names.join(","));
+    for r in rows {
+        s.push_str(&format!("{},{}", r.update, r.steps));
+        for k in 0..names.len() {
+            match r.section_success.get(k).copied().flatten() {
+                Some(v) => s.push_str(&format!(",{v:.4}")),
+                None => s.push(','),
+            }
+        }
         s.push('\n');
     }
     crate::checkpoint::write_atomic(path, s.as_bytes())
@@ -193,11 +219,43 @@ mod tests {
             env_steps_per_s: 100.0,
             rollout_s: 1.0,
             update_s: 0.5,
+            section_success: vec![Some(0.5), None],
         };
         let json = serde_json::to_string(&row).unwrap();
         assert!(json.contains("\"mean_reward\":null"), "{json}");
         let back: UpdateRow = serde_json::from_str(&json).unwrap();
         assert!(back.mean_reward.is_nan() && back.mean_len.is_nan() && back.success_rate.is_nan());
         assert_eq!(back.csv(), row.csv());
+        assert_eq!(back.section_success, row.section_success);
+    }
+
+    /// A checkpoint from before per-section success was logged still loads.
+    #[test]
+    fn a_row_without_section_success_loads_with_none() {
+        let row = r#"{"update":1,"steps":2,"mean_reward":1.0,"mean_len":1.0,"success_rate":0.0,
+            "episodes":1,"policy_loss":0.0,"value_loss":0.0,"entropy":0.0,"approx_kl":0.0,
+            "clip_fraction":0.0,"explained_variance":0.0,"lr":0.0,"env_steps_per_s":0.0,
+            "rollout_s":0.0,"update_s":0.0}"#;
+        let back: UpdateRow = serde_json::from_str(row).unwrap();
+        assert!(back.section_success.is_empty());
+    }
+
+    #[test]
+    fn sections_csv_leaves_a_route_without_episodes_empty() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("sections.csv");
+        let mut row: UpdateRow = serde_json::from_str(
+            r#"{"update":3,"steps":6144,"mean_reward":1.0,"mean_len":1.0,"success_rate":0.0,
+            "episodes":1,"policy_loss":0.0,"value_loss":0.0,"entropy":0.0,"approx_kl":0.0,
+            "clip_fraction":0.0,"explained_variance":0.0,"lr":0.0,"env_steps_per_s":0.0,
+            "rollout_s":0.0,"update_s":0.0}"#,
+        )
+        .unwrap();
+        row.section_success = vec![Some(0.25), None];
+        write_sections_csv(&p, &["B1".into(), "B2".into()], &[row]).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            "update,steps,B1,B2\n3,6144,0.2500,\n"
+        );
     }
 }

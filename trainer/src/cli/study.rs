@@ -4,16 +4,17 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use runtime::actions::ActionConfig;
+use trainer::study::claims;
 use trainer::study::convergence::CurvePoint;
 use trainer::study::report::{self, RunResult};
 
 /// Train, export and evaluate every (configuration, seed) of the paper's comparison, then
 /// write the report. Two folders: WORK (`--work`) holds what training needs (checkpoints,
 /// the pretrained encoder); OUT (`--out`, meant to be committed) gets, per finished run,
-/// OUT/runs/<config>-s<seed>/ with run.json, train.csv, policy.rpol, eval.json and eval.md,
-/// moved in whole once the run is evaluated, plus OUT/encoder/encoder.bpk, OUT/command.txt,
-/// OUT/report.md, OUT/curves.png and OUT/curves.svg (mean and 95 % band over seeds). A run is
-/// done when OUT has it, so a study continues from a fresh clone of OUT; a run cut off resumes
+/// OUT/runs/<config>-s<seed>/ with run.json, train.csv, sections.csv, policy.rpol, eval.json
+/// and eval.md, moved in whole once the run is evaluated, plus OUT/encoder/encoder.bpk,
+/// OUT/command.txt, OUT/report.md, OUT/curves.png and OUT/curves.svg (mean and 95 % band over
+/// seeds). A run is done when OUT has it, so a study continues from a fresh clone of OUT; a run cut off resumes
 /// from its checkpoint in WORK. `--shard i/n` runs only runs i, i+n, i+2n, ...: several
 /// processes or machines can share the plan, and `reins study --report --out OUT` rebuilds the
 /// report from OUT alone.
@@ -143,6 +144,12 @@ fn publish(work_run: &Path, out: &Path, c: ActionConfig, seed: u64) -> anyhow::R
     ] {
         std::fs::copy(&src, tmp.join(name))
             .with_context(|| format!("publishing {}", src.display()))?;
+    }
+    // Per-section success over time; runs trained before it was logged have none.
+    let sections = work_run.join("sections.csv");
+    if sections.exists() {
+        std::fs::copy(&sections, tmp.join("sections.csv"))
+            .with_context(|| format!("publishing {}", sections.display()))?;
     }
     if dst.exists() {
         std::fs::remove_dir_all(&dst)?;
@@ -296,6 +303,12 @@ fn write_report(a: &Args) -> anyhow::Result<()> {
             seed,
             curve: read_curve(&dir.join("train.csv"))?,
             eval: Some(eval),
+            sections: {
+                let p = dir.join("sections.csv");
+                p.exists()
+                    .then(|| trainer::study::sections::read_sections(&p))
+                    .transpose()?
+            },
         });
     }
     let Some((preset, map, _)) = setting else {
@@ -312,15 +325,18 @@ fn write_report(a: &Args) -> anyhow::Result<()> {
     report::draw_curves(&curves, &rdir.join("curves.png"), &rdir.join("curves.svg"))
         .map_err(anyhow::Error::msg)?;
     let (conv, rates) = report::convergence_md(&curves);
+    let (target, by_seed) = claims::seed_targets(&runs, &curves);
+    let order = report::paper_order(curves.keys());
     let md = format!(
         "# reins study: {} runs ({preset} preset, map {map})\n\nThe commands that trained them \
          are in command.txt; `reins study --report --out DIR` rebuilds this file from DIR.\n\n\
-         ![curves](curves.png)\n\n{}\n{}\n{}\n{}",
+         ![curves](curves.png)\n\n{}\n{}\n{}\n{}\n{}",
         runs.len(),
         conv,
-        report::seed_spread_md(&runs, &curves),
+        claims::seed_spread_md(target, &by_seed, &order),
         report::eval_md(&runs, &rates),
-        report::summary_md(&runs, &rates)
+        trainer::study::sections::sections_md(&runs),
+        claims::claims_md(&runs, &rates, &by_seed)
     );
     trainer::eval_report::write_atomic(&rdir.join("report.md"), md.as_bytes())?;
     print!("{md}");

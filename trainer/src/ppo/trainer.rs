@@ -12,7 +12,7 @@ use crate::fastnet::{Adam, FastHead, HeadLayout};
 use crate::nn::init::Init;
 use crate::nn::{infer_device, to_vec, train_device, Encoder, Head};
 use crate::rollout::{EpisodeStat, FrameEncoder, SlotState, VecEnv};
-use crate::train_log::{write_csv, UpdateRow};
+use crate::train_log::{write_csv, write_sections_csv, UpdateRow};
 use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -340,6 +340,18 @@ impl Trainer {
             env_steps_per_s: buf.len() as f64 / (rollout_s + update_s),
             rollout_s,
             update_s,
+            section_success: (0..self.venv.train_routes())
+                .map(|k| {
+                    let on: Vec<bool> = self
+                        .recent
+                        .iter()
+                        .filter(|e| e.route == k)
+                        .map(|e| e.success)
+                        .collect();
+                    (!on.is_empty())
+                        .then(|| on.iter().filter(|s| **s).count() as f64 / on.len() as f64)
+                })
+                .collect(),
         };
         self.rows.push(row.clone());
         row
@@ -397,6 +409,9 @@ impl Trainer {
         let done = checkpoint::commit(dir, &tmp, self.updates)?;
         let csv = dir.join("train.csv");
         write_csv(&csv, &self.rows).map_err(io_err(&csv))?;
+        let sections = dir.join("sections.csv");
+        write_sections_csv(&sections, &self.venv.route_names(), &self.rows)
+            .map_err(io_err(&sections))?;
         Ok(done)
     }
 

@@ -1,3 +1,5 @@
 //! `reins study`: the paper's comparison of action spaces, with seeds.
+pub mod claims;
 pub mod convergence;
 pub mod report;
+pub mod sections;

@@ -1,5 +1,5 @@
-//! The study's report: curves over seeds, the convergence table, the evaluation tables with
-//! seed spread, and a summary against the paper's headline claims (SPEC §8).
+//! The study's report: curves over seeds, the convergence table and the evaluation tables
+//! with seed spread, methods in the paper's order; the claims of SPEC §8 are in `claims`.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -15,6 +15,8 @@ pub struct RunResult {
     pub seed: u64,
     pub curve: Vec<CurvePoint>,
     pub eval: Option<EvalReport>,
+    /// Training success per section over time, where the run logged it.
+    pub sections: Option<super::sections::Sections>,
 }
 
 /// Mean and half-width of a 95 % t interval over seeds.
@@ -64,7 +66,20 @@ pub fn mean_curves(runs: &[RunResult]) -> BTreeMap<String, Vec<(u64, f64, f64)>>
         .collect()
 }
 
-fn paper_label(c: &str) -> String {
+/// Configuration labels in the paper's order (SPEC's nine), unknown labels last.
+pub fn paper_order<'a>(configs: impl IntoIterator<Item = &'a String>) -> Vec<String> {
+    let mut v: Vec<String> = configs.into_iter().cloned().collect();
+    v.sort_by_key(|c| {
+        (
+            runtime::actions::ActionConfig::from_label(c).map_or(u8::MAX, |a| a.id()),
+            c.clone(),
+        )
+    });
+    v.dedup();
+    v
+}
+
+pub(crate) fn paper_label(c: &str) -> String {
     runtime::actions::ActionConfig::from_label(c)
         .map(|a| a.paper_label().to_string())
         .unwrap_or_else(|| c.to_string())
@@ -97,6 +112,9 @@ pub fn convergence_md(
     let _ = writeln!(s, "| method | T_i (steps) | rate 1/T_i |");
     let _ = writeln!(s, "|---|---:|---:|");
     let mut rates = BTreeMap::new();
+    let mut rows = rows;
+    let order = paper_order(rows.iter().map(|r| &r.method));
+    rows.sort_by_key(|r| order.iter().position(|c| *c == r.method));
     for r in rows {
         let t = r
             .steps_to_target
@@ -113,7 +131,10 @@ fn category_of<'a>(e: &'a EvalReport, cat: &str) -> Option<&'a Stats> {
 }
 
 /// Per configuration and category: (mean, CI half-width) of a field over seeds.
-fn spread(runs: &[RunResult], f: impl Fn(&Stats) -> f64) -> BTreeMap<(String, String), (f64, f64)> {
+pub(crate) fn spread(
+    runs: &[RunResult],
+    f: impl Fn(&Stats) -> f64,
+) -> BTreeMap<(String, String), (f64, f64)> {
     let mut acc: BTreeMap<(String, String), Vec<f64>> = BTreeMap::new();
     for r in runs {
         let Some(e) = &r.eval else { continue };
@@ -130,13 +151,7 @@ fn spread(runs: &[RunResult], f: impl Fn(&Stats) -> f64) -> BTreeMap<(String, St
 
 /// The evaluation tables: reward, SR and Eff per category; length and lane deviation.
 pub fn eval_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64)>) -> String {
-    let configs: Vec<String> = {
-        let mut c: Vec<String> = runs.iter().map(|r| r.config.clone()).collect();
-        c.dedup();
-        c.sort();
-        c.dedup();
-        c
-    };
+    let configs = paper_order(runs.iter().map(|r| &r.config));
     let reward = spread(runs, |s| s.mean_reward);
     let sr = spread(runs, |s| s.success_rate_pct);
     let len = spread(runs, |s| s.mean_length);
@@ -199,130 +214,6 @@ pub fn eval_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64)>)
             let _ = writeln!(s);
         }
         let _ = writeln!(s);
-    }
-    s
-}
-
-/// For each headline claim of SPEC §8 that the study's configurations can test, whether our
-/// numbers agree.
-pub fn summary_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64)>) -> String {
-    let mut s = String::from("## Against the paper's headline results (SPEC §8)\n\n");
-    let t = |c: &str| rates.get(c).and_then(|r| r.0);
-    let fmt_t = |c: &str| {
-        t(c).map(|v| format!("{v} steps"))
-            .unwrap_or_else(|| "never".into())
-    };
-    let has = |c: &str| rates.contains_key(c);
-    if has("rel-0.5") && has("f-0.5") {
-        let agree = match (t("rel-0.5"), t("f-0.5")) {
-            (Some(a), Some(b)) => a < b,
-            (Some(_), None) => true,
-            _ => false,
-        };
-        let _ = writeln!(
-            s,
-            "- Rel-0.5 reaches the target before F-0.5 (paper: 1,024,000 vs 1,884,160 steps): ours {} vs {} -> **{}**.",
-            fmt_t("rel-0.5"),
-            fmt_t("f-0.5"),
-            if agree { "agrees" } else { "does not agree" }
-        );
-    }
-    let order = ["rel-0.5", "fix-21012", "rel-1.0", "f-0.5", "dyn-0.5"];
-    let present: Vec<&str> = order.iter().copied().filter(|c| has(c)).collect();
-    if present.len() >= 3 {
-        let ts: Vec<u64> = present.iter().map(|c| t(c).unwrap_or(u64::MAX)).collect();
-        let agree = ts.windows(2).all(|w| w[0] <= w[1]);
-        let _ = writeln!(
-            s,
-            "- Convergence order Rel-0.5 < Fix-21012 < Rel-1.0 < F-0.5 < Dyn-0.5 (among {}): **{}**.",
-            present.iter().map(|c| paper_label(c)).collect::<Vec<_>>().join(", "),
-            if agree { "agrees" } else { "does not agree" }
-        );
-    }
-    let full_a: BTreeMap<String, f64> = {
-        let sr = spread(runs, |st| st.success_rate_pct);
-        sr.into_iter()
-            .filter(|((_, cat), _)| cat == "Full Route")
-            .map(|((c, _), v)| (c, v.0))
-            .collect()
-    };
-    for (c, paper) in [
-        ("fix-21012", 100.0),
-        ("f-0.5", 100.0),
-        ("dyn-0.5", 100.0),
-        ("rel-0.5", 80.0),
-        ("rel-1.0", 40.0),
-    ] {
-        if let Some(ours) = full_a.get(c) {
-            let agree = (ours - paper).abs() <= 20.0;
-            let _ = writeln!(
-                s,
-                "- Full route A success of {}: paper {paper:.0} %, ours {ours:.0} % -> **{}** (within 20 points).",
-                paper_label(c),
-                if agree { "agrees" } else { "does not agree" }
-            );
-        }
-    }
-    if s.lines().count() <= 2 {
-        s.push_str("- The configurations in this study test none of the headline claims.\n");
-    }
-    s
-}
-
-/// The convergence step of every seed on its own curve, against the seed-mean R_tgt, and how
-/// often Rel-0.5 beats F-0.5 seed for seed: whether the mean's ordering holds in each seed.
-pub fn seed_spread_md(
-    runs: &[RunResult],
-    curves: &BTreeMap<String, Vec<(u64, f64, f64)>>,
-) -> String {
-    let as_points: Vec<(String, Vec<CurvePoint>)> = curves
-        .iter()
-        .map(|(c, v)| {
-            let pts = v
-                .iter()
-                .map(|(s, m, _)| CurvePoint {
-                    steps: *s,
-                    mean_reward: *m,
-                })
-                .collect();
-            (c.clone(), pts)
-        })
-        .collect();
-    let target = convergence::TARGET_FRACTION * convergence::r_max(&as_points, None).unwrap_or(0.0);
-    let mut by: BTreeMap<String, Vec<(u64, Option<u64>)>> = BTreeMap::new();
-    for r in runs {
-        let t = convergence::steps_to_target(&r.curve, target, None);
-        by.entry(r.config.clone()).or_default().push((r.seed, t));
-    }
-    let fmt = |t: Option<u64>| t.map_or_else(|| "never".into(), |v| v.to_string());
-    let mut s = format!(
-        "## Convergence per seed\n\nT_i of each seed's own curve against the seed-mean R_tgt = {target:.2}.\n\n| method | T_i per seed (seed: steps) |\n|---|---|\n"
-    );
-    for (c, ts) in &by {
-        let cells: Vec<String> = ts
-            .iter()
-            .map(|(seed, t)| format!("{seed}: {}", fmt(*t)))
-            .collect();
-        let _ = writeln!(s, "| {} | {} |", paper_label(c), cells.join(", "));
-    }
-    if let (Some(rel), Some(f)) = (by.get("rel-0.5"), by.get("f-0.5")) {
-        let pairs: Vec<(Option<u64>, Option<u64>)> = rel
-            .iter()
-            .filter_map(|(seed, a)| f.iter().find(|(s2, _)| s2 == seed).map(|(_, b)| (*a, *b)))
-            .collect();
-        let wins = pairs
-            .iter()
-            .filter(|(a, b)| match (a, b) {
-                (Some(a), Some(b)) => a < b,
-                (Some(_), None) => true,
-                _ => false,
-            })
-            .count();
-        let _ = writeln!(
-            s,
-            "\nRel-0.5 reaches R_tgt before F-0.5 in {wins} of {} seeds.",
-            pairs.len()
-        );
     }
     s
 }
@@ -434,12 +325,14 @@ mod tests {
                 seed: 0,
                 curve: vec![p(10, 1.0), p(20, 3.0), p(30, 9.0)],
                 eval: None,
+                sections: None,
             },
             RunResult {
                 config: "rel-0.5".into(),
                 seed: 1,
                 curve: vec![p(10, 3.0), p(20, 5.0)],
                 eval: None,
+                sections: None,
             },
         ];
         let c = mean_curves(&runs);
