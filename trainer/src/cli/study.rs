@@ -327,11 +327,35 @@ fn write_report(a: &Args) -> anyhow::Result<()> {
     let (conv, rates) = report::convergence_md(&curves);
     let (target, by_seed) = claims::seed_targets(&runs, &curves);
     let order = report::paper_order(curves.keys());
+    let per_method: Vec<String> = order
+        .iter()
+        .map(|c| {
+            let n = runs.iter().filter(|r| &r.config == c).count();
+            format!(
+                "{} x{n}",
+                ActionConfig::from_label(c).map_or(c.as_str(), |a| a.paper_label())
+            )
+        })
+        .collect();
+    let steps: Vec<u64> = runs
+        .iter()
+        .filter_map(|r| r.curve.last().map(|p| p.steps))
+        .collect();
+    let (lo, hi) = (
+        steps.iter().min().copied().unwrap_or(0),
+        steps.iter().max().copied().unwrap_or(0),
+    );
+    let budget = if lo == hi {
+        format!("{lo} env steps each")
+    } else {
+        format!("{lo} to {hi} env steps")
+    };
     let md = format!(
-        "# reins study: {} runs ({preset} preset, map {map})\n\nThe commands that trained them \
-         are in command.txt; `reins study --report --out DIR` rebuilds this file from DIR.\n\n\
-         ![curves](curves.png)\n\n{}\n{}\n{}\n{}\n{}",
+        "# reins study ({preset} preset, map {map})\n\n{} runs ({}; seeds per method), {budget}. \
+         The commands that trained them are in command.txt; `reins study --report --out DIR` \
+         rebuilds this file from DIR.\n\n![curves](curves.png)\n\n{}\n{}\n{}\n{}\n{}",
         runs.len(),
+        per_method.join(", "),
         conv,
         claims::seed_spread_md(target, &by_seed, &order),
         report::eval_md(&runs, &rates),

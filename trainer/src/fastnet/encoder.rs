@@ -143,7 +143,14 @@ fn im2col(c: &Conv, x: &Map, ho: usize, wo: usize) -> Vec<f32> {
                     }
                     let src = (iy as usize * x.w + ix as usize) * x.c;
                     let dst = (ky * c.k + kx) * c.cin;
-                    row[dst..dst + c.cin].copy_from_slice(&x.v[src..src + c.cin]);
+                    if c.cin == 3 {
+                        // The stem's taps are 3 floats: a fixed-size copy is three moves, a
+                        // slice copy of run-time length a library memcpy call per tap.
+                        let s: [f32; 3] = x.v[src..src + 3].try_into().expect("3 floats");
+                        row[dst..dst + 3].copy_from_slice(&s);
+                    } else {
+                        row[dst..dst + c.cin].copy_from_slice(&x.v[src..src + c.cin]);
+                    }
                 }
             }
         }
@@ -151,8 +158,28 @@ fn im2col(c: &Conv, x: &Map, ho: usize, wo: usize) -> Vec<f32> {
     col
 }
 
-/// Depthwise `k x k`: weights `[ky][kx][c]`, channels innermost so the loop vectorises.
+/// Depthwise `k x k`: weights `[ky][kx][c]`, channels innermost so the loop vectorises. On
+/// x86 with AVX the same loop is compiled for 8 lanes: each output is still bias, then one
+/// multiply and one add per tap in the same order (no fused multiply-add), so both builds give
+/// the same bits.
 fn depthwise(c: &Conv, x: &Map, out: &mut Map) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, the only feature the function is compiled with.
+        unsafe { depthwise_avx(c, x, out) };
+        return;
+    }
+    depthwise_portable(c, x, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn depthwise_avx(c: &Conv, x: &Map, out: &mut Map) {
+    depthwise_portable(c, x, out)
+}
+
+#[inline(always)]
+fn depthwise_portable(c: &Conv, x: &Map, out: &mut Map) {
     let ch = c.cout;
     for oy in 0..out.h {
         for ox in 0..out.w {
@@ -175,6 +202,51 @@ fn depthwise(c: &Conv, x: &Map, out: &mut Map) {
                     }
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The AVX build of the depthwise loop must give the portable loop's bits: training runs
+    /// are reproducible across machines only if it does.
+    #[test]
+    fn depthwise_gives_the_same_bits_with_and_without_avx() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for (ch, stride, hw) in [(8, 2, 32), (48, 1, 8), (96, 1, 4), (12, 2, 7)] {
+            let mut r =
+                |n: usize| -> Vec<f32> { (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect() };
+            let conv = Conv {
+                cin: ch,
+                cout: ch,
+                k: 3,
+                stride,
+                pad: 1,
+                depthwise: true,
+                w: r(9 * ch),
+                b: r(ch),
+            };
+            let x = Map {
+                h: hw,
+                w: hw,
+                c: ch,
+                v: r(hw * hw * ch),
+            };
+            let ho = (hw + 2 - 3) / stride + 1;
+            let blank = || Map {
+                h: ho,
+                w: ho,
+                c: ch,
+                v: vec![0.0; ho * ho * ch],
+            };
+            let (mut a, mut b) = (blank(), blank());
+            depthwise(&conv, &x, &mut a);
+            depthwise_portable(&conv, &x, &mut b);
+            let bits = |m: &Map| m.v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "{ch} channels, stride {stride}");
         }
     }
 }

@@ -93,7 +93,9 @@ fn at(s: &Sections, steps: u64) -> Option<&Vec<Option<f64>>> {
 pub fn sections_md(runs: &[RunResult]) -> String {
     let logged: Vec<&RunResult> = runs.iter().filter(|r| r.sections.is_some()).collect();
     let Some(first) = logged.first().and_then(|r| r.sections.as_ref()) else {
-        return String::new();
+        return "## Training success per section\n\nNo run here logged it (runs trained before \
+                the trainer wrote sections.csv).\n"
+            .into();
     };
     let names = &first.names;
     let budget = logged
@@ -189,5 +191,8 @@ mod tests {
         // At 400 steps the seeds are at 100 % and 60 %: mean 80.
         assert!(md.contains("| Rel-0.5 | 400 | 80 ± "), "{md}");
         assert!(md.contains("| Rel-0.5 | 100 | 20 ± "), "{md}");
+        let mut old = run(2, 1.0);
+        old.sections = None;
+        assert!(sections_md(&[old]).contains("No run here logged it"));
     }
 }
