@@ -186,12 +186,7 @@ pub fn backward(p: &[f32], l: &HeadLayout, ws: &mut Workspace) {
         Some((&mut ws.d_o, View::rm(b, 5 * so))),
     );
     for k in 0..5 {
-        let d = Dense {
-            w: l.w2 + k * sh * so,
-            b: l.b2 + k * so,
-            inp: sh,
-            out: so,
-        };
+        let d = l.scalar_out(k);
         dense_bwd(
             p,
             g,

@@ -84,12 +84,7 @@ pub fn forward(p: &[f32], l: &HeadLayout, ws: &mut Workspace) {
         }
     }
     for k in 0..5 {
-        let d = Dense {
-            w: l.w2 + k * sh * so,
-            b: l.b2 + k * so,
-            inp: sh,
-            out: so,
-        };
+        let d = l.scalar_out(k);
         dense_fwd(
             p,
             d,

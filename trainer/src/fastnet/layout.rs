@@ -72,6 +72,16 @@ impl Alloc {
 }
 
 impl HeadLayout {
+    /// Scalar `k`'s second layer (hidden -> out): the five share one `[5][out][hidden]` block.
+    pub fn scalar_out(&self, k: usize) -> Dense {
+        Dense {
+            w: self.w2 + k * self.s_hidden * self.s_out,
+            b: self.b2 + k * self.s_out,
+            inp: self.s_hidden,
+            out: self.s_out,
+        }
+    }
+
     pub fn new(arch: &ArchSpec, n_actions: usize) -> HeadLayout {
         let mut a = Alloc {
             at: 0,

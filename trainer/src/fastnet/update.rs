@@ -276,22 +276,11 @@ impl FastHead {
         for _ in 0..cfg.epochs {
             order.shuffle(rng);
             for mb in order.chunks(cfg.minibatch) {
-                let s = self.train_minibatch(buf, mb, cfg, lr);
-                total.policy_loss += s.policy_loss;
-                total.value_loss += s.value_loss;
-                total.entropy += s.entropy;
-                total.approx_kl += s.approx_kl;
-                total.clip_fraction += s.clip_fraction;
+                total.add(&self.train_minibatch(buf, mb, cfg, lr));
                 count += 1;
             }
         }
-        let c = count.max(1) as f64;
-        total.policy_loss /= c;
-        total.value_loss /= c;
-        total.entropy /= c;
-        total.approx_kl /= c;
-        total.clip_fraction /= c;
-        total
+        total.mean_of(count)
     }
 }
 

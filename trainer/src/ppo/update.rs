@@ -26,6 +26,28 @@ pub struct UpdateStats {
     pub clip_fraction: f64,
 }
 
+impl UpdateStats {
+    /// Adds one minibatch's figures (both backends sum in minibatch order, then divide).
+    pub fn add(&mut self, s: &UpdateStats) {
+        self.policy_loss += s.policy_loss;
+        self.value_loss += s.value_loss;
+        self.entropy += s.entropy;
+        self.approx_kl += s.approx_kl;
+        self.clip_fraction += s.clip_fraction;
+    }
+
+    /// The sums divided by the number of minibatches (at least 1).
+    pub fn mean_of(mut self, count: usize) -> UpdateStats {
+        let c = count.max(1) as f64;
+        self.policy_loss /= c;
+        self.value_loss /= c;
+        self.entropy /= c;
+        self.approx_kl /= c;
+        self.clip_fraction /= c;
+        self
+    }
+}
+
 /// Logits with the invalid actions replaced by [`MASKED_LOGIT`], `[B, A]`.
 pub fn masked_logits(
     logits: Tensor<2>,
@@ -183,20 +205,20 @@ pub fn update(
             crate::fastnet::update::normalised_advantages(buf, mb, &mut adv);
             let (loss, parts, lr_v) =
                 minibatch_loss(&head, buf, mb, &adv, cfg, n_actions, stack, device);
-            stats.policy_loss += parts.policy_loss;
-            stats.value_loss += parts.value_loss;
-            stats.entropy += parts.entropy;
             let kl: f64 = lr_v
                 .iter()
                 .map(|r| ((*r as f64).exp() - 1.0) - *r as f64)
                 .sum::<f64>()
                 / b as f64;
-            stats.approx_kl += kl;
             let clipped = lr_v
                 .iter()
                 .filter(|r| ((**r as f64).exp() - 1.0).abs() > cfg.clip as f64)
                 .count();
-            stats.clip_fraction += clipped as f64 / b as f64;
+            stats.add(&UpdateStats {
+                approx_kl: kl,
+                clip_fraction: clipped as f64 / b as f64,
+                ..parts
+            });
             count += 1;
 
             let mut grads = GradientsParams::from_grads(loss.backward(), &head);
@@ -204,13 +226,7 @@ pub fn update(
             head = optim.step(lr, head, grads);
         }
     }
-    let c = count.max(1) as f64;
-    stats.policy_loss /= c;
-    stats.value_loss /= c;
-    stats.entropy /= c;
-    stats.approx_kl /= c;
-    stats.clip_fraction /= c;
-    (head, stats)
+    (head, stats.mean_of(count))
 }
 
 #[cfg(test)]
