@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use super::convergence::{self, CurvePoint};
-use super::report::{mean_ci, paper_label, spread, RunResult};
+use super::report::{mean_ci, paper_label, pm, spread, RunResult};
 
 /// Per configuration, each seed's T_i (None: never reached R_tgt), seeds ascending.
 pub type SeedTargets = BTreeMap<String, Vec<(u64, Option<u64>)>>;
@@ -56,7 +56,12 @@ fn t_cell(ts: &[(u64, Option<u64>)]) -> String {
         return format!("never (0 of {} seeds)", ts.len());
     }
     let (m, h) = mean_ci(&reached);
-    format!("{m:.0} ± {h:.0} ({} of {} seeds)", reached.len(), ts.len())
+    format!(
+        "{} ({} of {} seeds)",
+        pm(m, h, reached.len(), 0),
+        reached.len(),
+        ts.len()
+    )
 }
 
 /// How many seeds (paired by seed number) reach R_tgt with `a` before `b`, of those paired.
@@ -128,7 +133,7 @@ pub fn claims_md(
     let mut s = String::from(
         "## Against the paper's headline results (SPEC §8)\n\n\
          T_i from the seed-mean curves (the convergence table); intervals are 95 % Student-t \
-         over seeds. An ordering holds when it holds on the seed-mean curves; a success rate \
+         over seeds (none for a single seed). An ordering holds when it holds on the seed-mean curves; a success rate \
          holds when the paper's figure is inside our interval or within 20 points of our mean.\n\n\
          | claim | paper | ours | holds |\n|---|---|---|---|\n",
     );
@@ -194,12 +199,14 @@ pub fn claims_md(
         ("rel-0.5", 80.0),
         ("rel-1.0", 40.0),
     ] {
-        if let Some((m, h)) = full_a.get(&(c.to_string(), "Full Route".to_string())) {
-            let holds = (m - paper).abs() <= h.max(20.0);
+        if let Some((m, h, n)) = full_a.get(&(c.to_string(), "Full Route".to_string())) {
+            let holds = (*m - paper).abs() <= (*h).max(20.0);
             let _ = writeln!(
                 s,
-                "| Full route A success of {} | {paper:.0} % | {m:.0} ± {h:.0} % | {} |",
+                "| Full route A success of {} | {paper:.0} % | {} % ({n} seed{}) | {} |",
                 paper_label(c),
+                pm(*m, *h, *n, 0),
+                if *n == 1 { "" } else { "s" },
                 verdict(holds)
             );
             rows += 1;
@@ -257,7 +264,8 @@ mod tests {
         assert_eq!(seed_wins(&by, "f-0.5", "rel-0.5"), (0, 2));
         let md = seed_spread_md(target, &by, &["rel-0.5".into(), "f-0.5".into()]);
         assert!(md.contains("in 2 of 2 seeds"), "{md}");
-        assert!(md.contains("3000 ± 0 (1 of 2 seeds)"), "{md}");
+        assert!(md.contains("3000 (1 of 2 seeds)"), "{md}");
+        assert!(md.contains("1500 ± "), "{md}");
     }
 
     #[test]

@@ -38,6 +38,15 @@ pub fn mean_ci(xs: &[f64]) -> (f64, f64) {
     (m, t * (var / n as f64).sqrt())
 }
 
+/// `mean ± half-width` to `p` decimals; a single value has no interval and prints alone.
+pub(crate) fn pm(m: f64, h: f64, n: usize, p: usize) -> String {
+    if n < 2 {
+        format!("{m:.p$}")
+    } else {
+        format!("{m:.p$} ± {h:.p$}")
+    }
+}
+
 /// Per configuration, the seed-mean curve with its band: (steps, mean, half-width).
 pub fn mean_curves(runs: &[RunResult]) -> BTreeMap<String, Vec<(u64, f64, f64)>> {
     let mut by: BTreeMap<String, Vec<&RunResult>> = BTreeMap::new();
@@ -130,11 +139,11 @@ fn category_of<'a>(e: &'a EvalReport, cat: &str) -> Option<&'a Stats> {
     e.categories.iter().find(|s| s.name == cat)
 }
 
-/// Per configuration and category: (mean, CI half-width) of a field over seeds.
+/// Per configuration and category: (mean, CI half-width, seeds) of a field over seeds.
 pub(crate) fn spread(
     runs: &[RunResult],
     f: impl Fn(&Stats) -> f64,
-) -> BTreeMap<(String, String), (f64, f64)> {
+) -> BTreeMap<(String, String), (f64, f64, usize)> {
     let mut acc: BTreeMap<(String, String), Vec<f64>> = BTreeMap::new();
     for r in runs {
         let Some(e) = &r.eval else { continue };
@@ -146,7 +155,12 @@ pub(crate) fn spread(
             }
         }
     }
-    acc.into_iter().map(|(k, v)| (k, mean_ci(&v))).collect()
+    acc.into_iter()
+        .map(|(k, v)| {
+            let (m, h) = mean_ci(&v);
+            (k, (m, h, v.len()))
+        })
+        .collect()
 }
 
 /// The evaluation tables: reward, SR and Eff per category; length and lane deviation.
@@ -156,12 +170,14 @@ pub fn eval_md(runs: &[RunResult], rates: &BTreeMap<String, (Option<u64>, f64)>)
     let sr = spread(runs, |s| s.success_rate_pct);
     let len = spread(runs, |s| s.mean_length);
     let dev = spread(runs, |s| s.mean_lane_dev_m);
-    let cell = |m: &BTreeMap<(String, String), (f64, f64)>, c: &str, cat: &str, p: usize| {
+    let cell = |m: &BTreeMap<(String, String), (f64, f64, usize)>, c: &str, cat: &str, p: usize| {
         m.get(&(c.to_string(), cat.to_string()))
-            .map(|(v, h)| format!("{v:.p$} ± {h:.p$}"))
+            .map(|(v, h, n)| pm(*v, *h, *n, p))
             .unwrap_or_else(|| "-".into())
     };
-    let mut s = String::from("## Evaluation (mean ± 95 % CI over seeds)\n\n");
+    let mut s = String::from(
+        "## Evaluation (mean ± 95 % CI over seeds)\n\nA figure without ± is a single seed's.\n\n",
+    );
     for (title, a, pa, b, pb, eff) in [
         (
             "Reward, success rate (%) and efficiency",

@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::report::{mean_ci, paper_label, paper_order, RunResult};
+use super::report::{mean_ci, paper_label, paper_order, pm, RunResult};
 
 /// One run's sections.csv.
 #[derive(Clone, Debug, PartialEq)]
@@ -131,7 +131,7 @@ pub fn sections_md(runs: &[RunResult]) -> String {
                         "-".into()
                     } else {
                         let (m, h) = mean_ci(&xs);
-                        format!("{m:.0} ± {h:.0}")
+                        pm(m, h, xs.len(), 0)
                     }
                 })
                 .collect();
