@@ -40,6 +40,9 @@ const MAX_CONNECTORS: usize = 16;
 /// A start road has at least this much road past the start (m).
 const MIN_RUN_M: f64 = 5.0;
 
+/// A junction move: the road lane driven into a junction and the one out.
+pub type Move = (usize, usize);
+
 /// What random routes look like.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RandomRouteConfig {
@@ -257,6 +260,27 @@ impl RandomRoutes {
         };
         Some(build(format!("rand-{seed}"), category, lanes, path))
     }
+}
+
+/// The junction moves a lane sequence drives, in order (roads that join
+/// without a junction make no move).
+pub fn moves_of(map: &Map, lanes: &[usize]) -> Vec<Move> {
+    let ls = map.lanes();
+    let mut out = Vec::new();
+    let mut before: Option<usize> = None;
+    let mut inside = false;
+    for &l in lanes {
+        if ls[l].in_junction {
+            inside = true;
+            continue;
+        }
+        if let (true, Some(b)) = (inside, before) {
+            out.push((b, l));
+        }
+        inside = false;
+        before = Some(l);
+    }
+    out
 }
 
 fn chain_length(map: &Map, chain: &[usize]) -> f64 {

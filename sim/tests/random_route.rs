@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use sim::junction::Turn;
 use sim::junction_outcome::{classify, JunctionOutcome, TrackPoint};
-use sim::random_route::{RandomRouteConfig, RandomRoutes, AFTER_JUNCTION_M};
+use sim::random_route::{moves_of, RandomRouteConfig, RandomRoutes, AFTER_JUNCTION_M};
 use sim::{Map, Route, RouteCategory, SimError};
 
 fn town(file: &str) -> Arc<Map> {
@@ -105,6 +105,29 @@ fn routes_keep_their_promises_on_town07_and_the_default_map() {
             );
         }
     }
+}
+
+#[test]
+fn junction_moves_match_the_junction_passes_of_every_route_of_town07() {
+    let map = common::town07();
+    let set = sim::RouteSet::default_for(&map).unwrap();
+    let ls = map.lanes();
+    let mut all = 0;
+    // A section keeps the lanes of all of A (its path is the slice), so only whole routes.
+    for r in set
+        .routes()
+        .iter()
+        .filter(|r| r.category != RouteCategory::TrainingSection)
+    {
+        let ms = moves_of(&map, &r.lanes);
+        assert_eq!(ms.len(), r.junctions().len(), "route {}", r.name);
+        for &(a, b) in &ms {
+            assert!(!ls[a].in_junction && !ls[b].in_junction, "{}: {a}->{b}", r.name);
+            assert_ne!(ls[a].road, ls[b].road, "{}: {a}->{b}", r.name);
+        }
+        all += ms.len();
+    }
+    assert!(all >= 30, "{all} junction moves over Town07's routes");
 }
 
 #[test]
