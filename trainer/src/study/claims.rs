@@ -94,6 +94,21 @@ fn verdict(holds: bool) -> &'static str {
     }
 }
 
+/// A success-rate interval wider than this (points either side) decides nothing: two seeds
+/// of 0 % and 100 % give ± 635.
+const DECISIVE_HALF_PCT: f64 = 50.0;
+
+/// Whether the paper's success rate `paper` agrees with ours (mean `m`, half-width `h` over
+/// `n` seeds): inside our interval or within 20 points of our mean, unless the interval is
+/// too wide to say.
+fn rate_verdict(m: f64, h: f64, n: usize, paper: f64) -> &'static str {
+    if n >= 2 && h > DECISIVE_HALF_PCT {
+        "undecided (interval too wide)"
+    } else {
+        verdict((m - paper).abs() <= h.max(20.0))
+    }
+}
+
 /// The per-seed convergence table.
 pub fn seed_spread_md(target: f64, by: &SeedTargets, order: &[String]) -> String {
     let mut s = format!(
@@ -133,8 +148,9 @@ pub fn claims_md(
     let mut s = String::from(
         "## Against the paper's headline results (SPEC §8)\n\n\
          T_i from the seed-mean curves (the convergence table); intervals are 95 % Student-t \
-         over seeds (none for a single seed). An ordering holds when it holds on the seed-mean curves; a success rate \
-         holds when the paper's figure is inside our interval or within 20 points of our mean.\n\n\
+         over seeds (none for a single seed). An ordering holds when it holds on the seed-mean \
+         curves; a success rate holds when the paper's figure is inside our interval or within \
+         20 points of our mean, and is undecided while the interval is wider than ± 50 points.\n\n\
          | claim | paper | ours | holds |\n|---|---|---|---|\n",
     );
     let t = |c: &str| rates.get(c).and_then(|r| r.0);
@@ -200,14 +216,13 @@ pub fn claims_md(
         ("rel-1.0", 40.0),
     ] {
         if let Some((m, h, n)) = full_a.get(&(c.to_string(), "Full Route".to_string())) {
-            let holds = (*m - paper).abs() <= (*h).max(20.0);
             let _ = writeln!(
                 s,
                 "| Full route A success of {} | {paper:.0} % | {} % ({n} seed{}) | {} |",
                 paper_label(c),
                 pm(*m, *h, *n, 0),
                 if *n == 1 { "" } else { "s" },
-                verdict(holds)
+                rate_verdict(*m, *h, *n, paper)
             );
             rows += 1;
         }
@@ -289,6 +304,18 @@ mod tests {
         assert!(md.contains("**does not hold**"), "{md}");
         let md = claims_md(&[], &rates_of(&[("fix-101", Some(1))]), &by);
         assert!(md.contains("test none of the claims"), "{md}");
+    }
+
+    #[test]
+    fn a_success_rate_verdict_needs_a_narrow_enough_interval() {
+        assert_eq!(rate_verdict(90.0, 0.0, 1, 100.0), "**holds**");
+        assert_eq!(rate_verdict(60.0, 0.0, 1, 100.0), "**does not hold**");
+        assert_eq!(rate_verdict(60.0, 45.0, 3, 100.0), "**holds**");
+        assert_eq!(rate_verdict(20.0, 10.0, 3, 100.0), "**does not hold**");
+        assert_eq!(
+            rate_verdict(50.0, 635.0, 2, 80.0),
+            "undecided (interval too wide)"
+        );
     }
 
     #[test]
