@@ -50,3 +50,51 @@ fn the_committed_study_report_rebuilds_bit_for_bit() {
          --- committed\n{want}\n--- rebuilt\n{got}"
     );
 }
+
+/// The `## title` section of a markdown text, trimmed, without its heading.
+fn section<'a>(md: &'a str, title: &str) -> &'a str {
+    let head = format!("## {title}\n");
+    let at = md
+        .find(&head)
+        .unwrap_or_else(|| panic!("report.md has no {head:?}"));
+    let body = &md[at + head.len()..];
+    body[..body.find("\n## ").unwrap_or(body.len())].trim()
+}
+
+/// The README's study block is the committed report's headline tables. A failure means the
+/// report changed without the README: run `bash scripts/readme-results.sh` and commit both.
+#[test]
+fn the_readme_shows_the_committed_study_tables() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let report = std::fs::read_to_string(root.join("results/study-town07/report.md")).unwrap();
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let (begin, end) = ("<!-- study:begin -->\n", "\n<!-- study:end -->");
+    let start = readme
+        .find(begin)
+        .expect("README.md has the <!-- study:begin --> marker")
+        + begin.len();
+    let stop = readme[start..]
+        .find(end)
+        .expect("README.md has the <!-- study:end --> marker")
+        + start;
+    let header = report
+        .lines()
+        .nth(2)
+        .expect("report.md has its header line")
+        .trim()
+        .replace("rebuilds this file from DIR", "rebuilds report.md from DIR");
+    let want = [
+        header.as_str(),
+        "### Convergence",
+        section(&report, "Convergence"),
+        "### Against the paper",
+        section(&report, "Against the paper's headline results (SPEC §8)"),
+    ]
+    .join("\n\n");
+    assert!(
+        readme[start..stop] == want,
+        "README.md's study block differs from results/study-town07/report.md; run \
+         `bash scripts/readme-results.sh`\n--- README\n{}\n--- report\n{want}",
+        &readme[start..stop]
+    );
+}
