@@ -5,13 +5,21 @@
 //! In [`DrivingEnv`] terms a "training route" is a map: the rollout draws the map per episode
 //! as it draws B1..B4, and the episode seed draws the route on it, so runs stay deterministic
 //! and resume exactly (the state names the map and the route seed).
+//!
+//! The mixed variant (`--routes mixed`) drives, on one episode in [`SECTION_SHARE`] of a map
+//! that has a route file, one of its paper sections B1..B4 instead. Random walks show any one
+//! junction sequence rarely: Town07's roundabout, entered, passed and left as route A does,
+//! is in about 1 % of its random routes (`cargo run -p sim --release --example coverage --
+//! town07`), where the paper's B1 holds it on a quarter of all episodes.
 
 use crate::envs::{DrivingEnv, EnvFactory, Obs, StepOut};
-use crate::sim_env::{step_out, SimEnvError};
+use crate::sim_env::{step_out, SimEnvError, TRAIN_ROUTES};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sim::driver::PurePursuit;
 use sim::random_route::{RandomRouteConfig, RandomRoutes};
-use sim::{Command, Env, EnvConfig, EnvState, Route, VehicleParams};
+use sim::{Command, Env, EnvConfig, EnvState, Route, RouteSet, VehicleParams};
 use std::sync::Arc;
 
 /// Seeds a map must yield a route for when the environment is made (a map without fitting
@@ -21,12 +29,21 @@ const PROBE_SEEDS: u64 = 16;
 /// Seeds tried past a failing one at reset.
 const RESET_RETRIES: u64 = 64;
 
+/// In the mixed variant, one episode in this many drives a paper section.
+pub const SECTION_SHARE: u64 = 4;
+
+/// The random stream of an episode seed that decides a mixed episode (apart from the walk's).
+const MIX_STREAM: u64 = 1 << 40;
+
 pub struct RandomSimEnv {
     /// One simulator per map.
     envs: Vec<Env>,
     gens: Arc<Vec<RandomRoutes>>,
+    /// Per map, the paper sections a mixed run also drives (empty: random routes only).
+    sections: Arc<Vec<Vec<Route>>>,
     current: usize,
     route_seed: u64,
+    section: Option<usize>,
     driver: PurePursuit,
 }
 
@@ -34,6 +51,9 @@ pub struct RandomSimEnv {
 struct SavedState {
     map: usize,
     route_seed: u64,
+    /// The paper section driven instead of the random route (mixed runs).
+    #[serde(default)]
+    section: Option<usize>,
     env: EnvState,
 }
 
@@ -66,9 +86,18 @@ impl DrivingEnv for RandomSimEnv {
     }
 
     fn reset(&mut self, route: usize, seed: u64) -> Obs {
-        let (s, r) = self.route(route, seed);
+        let secs = &self.sections[route];
+        let mut mix = ChaCha8Rng::seed_from_u64(seed);
+        mix.set_stream(MIX_STREAM);
+        let section = (!secs.is_empty() && mix.gen_range(0..SECTION_SHARE) == 0)
+            .then(|| mix.gen_range(0..secs.len()));
+        let (s, r) = match section {
+            Some(i) => (seed, secs[i].clone()),
+            None => self.route(route, seed),
+        };
         self.current = route;
         self.route_seed = s;
+        self.section = section;
         let o = self.envs[route].reset(&r, seed);
         Obs {
             frame: o.frame,
@@ -84,6 +113,7 @@ impl DrivingEnv for RandomSimEnv {
         serde_json::to_value(SavedState {
             map: self.current,
             route_seed: self.route_seed,
+            section: self.section,
             env: self.envs[self.current].state(),
         })
         .expect("state serialises")
@@ -99,11 +129,21 @@ impl DrivingEnv for RandomSimEnv {
                 self.envs.len()
             ));
         }
-        let route = self.gens[st.map]
-            .route(st.route_seed)
-            .map_err(|e| format!("cannot rebuild the state's route: {e}"))?;
+        let route = match st.section {
+            Some(i) => self.sections[st.map].get(i).cloned().ok_or_else(|| {
+                format!(
+                    "state drives section {i} of map {}, which has {}; the run's --routes changed",
+                    st.map,
+                    self.sections[st.map].len()
+                )
+            })?,
+            None => self.gens[st.map]
+                .route(st.route_seed)
+                .map_err(|e| format!("cannot rebuild the state's route: {e}"))?,
+        };
         self.current = st.map;
         self.route_seed = st.route_seed;
+        self.section = st.section;
         // `Env::restore` continues an episode of the same route, so start one first.
         self.envs[st.map].reset(&route, 0);
         self.envs[st.map].restore(&st.env);
@@ -117,8 +157,9 @@ impl DrivingEnv for RandomSimEnv {
 }
 
 /// Environments on random routes over `maps` (comma-separated: `default,town01,town02`;
-/// `None` is the default map).
-pub fn random_factory(maps: Option<&str>) -> Result<Box<EnvFactory>, SimEnvError> {
+/// `None` is the default map); `mixed` adds the paper sections of every map that has them
+/// (module doc).
+pub fn random_factory(maps: Option<&str>, mixed: bool) -> Result<Box<EnvFactory>, SimEnvError> {
     let names: Vec<String> = maps
         .unwrap_or("default")
         .split(',')
@@ -126,6 +167,7 @@ pub fn random_factory(maps: Option<&str>) -> Result<Box<EnvFactory>, SimEnvError
         .filter(|m| !m.is_empty())
         .collect();
     let mut gens = Vec::new();
+    let mut sections = Vec::new();
     for name in &names {
         let m = sim::maps::load(name).map_err(|source| SimEnvError::Map {
             map: name.clone(),
@@ -138,9 +180,16 @@ pub fn random_factory(maps: Option<&str>) -> Result<Box<EnvFactory>, SimEnvError
                 source: Box::new(source),
             })?;
         }
+        let secs = if mixed {
+            paper_sections(name, g.map())?
+        } else {
+            Vec::new()
+        };
+        sections.push(secs);
         gens.push(g);
     }
     let gens = Arc::new(gens);
+    let sections = Arc::new(sections);
     let vehicle = VehicleParams::default();
     // As on B1..B4: training starts slightly off the lane centre.
     let cfg = EnvConfig {
@@ -154,11 +203,27 @@ pub fn random_factory(maps: Option<&str>) -> Result<Box<EnvFactory>, SimEnvError
                 .map(|g| Env::new(g.map().clone(), vehicle, cfg))
                 .collect(),
             gens: gens.clone(),
+            sections: sections.clone(),
             current: 0,
             route_seed: 0,
+            section: None,
             driver: PurePursuit::default(),
         }) as Box<dyn DrivingEnv>
     }))
+}
+
+/// The paper's training sections B1..B4 of map `name`, or none where its route set lacks them
+/// (a map without a route file trains on random routes only).
+fn paper_sections(name: &str, map: &Arc<sim::Map>) -> Result<Vec<Route>, SimEnvError> {
+    let set = RouteSet::default_for(map).map_err(|source| SimEnvError::Map {
+        map: name.to_string(),
+        source: Box::new(source),
+    })?;
+    Ok(TRAIN_ROUTES
+        .iter()
+        .map(|r| set.get(r).cloned())
+        .collect::<Option<Vec<_>>>()
+        .unwrap_or_default())
 }
 
 #[cfg(test)]
@@ -167,7 +232,7 @@ mod tests {
 
     #[test]
     fn random_routes_differ_per_episode_and_restore_exactly() {
-        let f = random_factory(Some("default")).unwrap();
+        let f = random_factory(Some("default"), false).unwrap();
         let mut env = f(0);
         assert_eq!(env.train_routes(), 1);
         assert_eq!(env.route_name(0), "random:default");
@@ -189,8 +254,43 @@ mod tests {
     }
 
     #[test]
+    fn a_mixed_run_drives_paper_sections_on_a_quarter_of_episodes_and_restores_them() {
+        let f = random_factory(Some("default"), true).unwrap();
+        let mut env = f(0);
+        let mut on_section = Vec::new();
+        for seed in 0..80 {
+            env.reset(0, seed);
+            if env.save_state()["section"].is_u64() {
+                on_section.push(seed);
+            }
+        }
+        assert!(
+            (10..=32).contains(&on_section.len()),
+            "{} of 80 episodes on a section: {on_section:?}",
+            on_section.len()
+        );
+        // Without mixing, never.
+        let mut plain = random_factory(Some("default"), false).unwrap()(0);
+        plain.reset(0, on_section[0]);
+        assert!(plain.save_state()["section"].is_null());
+        // A section episode resumes on its section.
+        env.reset(0, on_section[0]);
+        for _ in 0..25 {
+            env.step(0.05, 0.2);
+        }
+        let mid = env.save_state();
+        let ahead: Vec<f32> = (0..20).map(|_| env.step(0.0, 0.2).reward).collect();
+        let mut other = f(1);
+        other.restore(&mid).unwrap();
+        let again: Vec<f32> = (0..20).map(|_| other.step(0.0, 0.2).reward).collect();
+        assert_eq!(ahead, again);
+    }
+
+    #[test]
     fn an_unknown_map_in_the_list_is_an_error_naming_it() {
-        let e = random_factory(Some("default,nowhere.xodr")).err().unwrap();
+        let e = random_factory(Some("default,nowhere.xodr"), false)
+            .err()
+            .unwrap();
         assert!(e.to_string().contains("nowhere.xodr"), "{e}");
     }
 }

@@ -34,9 +34,9 @@ pub struct Args {
     /// list.
     #[arg(long)]
     pub map: Option<String>,
-    /// Where the frames come from: `paper` (B1..B4) or `random` (random routes, as
-    /// `reins train --routes random` trains on).
-    #[arg(long, default_value = "paper", value_parser = ["paper", "random"])]
+    /// Where the frames come from: `paper` (B1..B4), `random` or `mixed` (as `reins train
+    /// --routes random|mixed` trains on).
+    #[arg(long, default_value = "paper", value_parser = ["paper", "random", "mixed"])]
     pub routes: String,
     /// Environment: sim (the simulator) or toy (a tiny test task).
     #[arg(long, default_value = "sim")]

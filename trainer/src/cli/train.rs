@@ -31,8 +31,9 @@ pub struct Args {
     #[arg(long)]
     pub map: Option<String>,
     /// Training routes: `paper` (the map's sections B1..B4, SPEC §7) or `random` (a seeded
-    /// random 100-400 m route through the lane graph every episode: the generalist mode).
-    #[arg(long, default_value = "paper", value_parser = ["paper", "random"])]
+    /// random 100-400 m route through the lane graph every episode: the generalist mode) or
+    /// `mixed` (random routes, and on one episode in four the map's B1..B4 where it has them).
+    #[arg(long, default_value = "paper", value_parser = ["paper", "random", "mixed"])]
     pub routes: String,
     /// Worker threads. With `--backend fast` a run's weights do not depend on it; with
     /// `burn` they are identical only for the same seed and thread count.
