@@ -122,7 +122,11 @@ fn junction_moves_match_the_junction_passes_of_every_route_of_town07() {
         let ms = moves_of(&map, &r.lanes);
         assert_eq!(ms.len(), r.junctions().len(), "route {}", r.name);
         for &(a, b) in &ms {
-            assert!(!ls[a].in_junction && !ls[b].in_junction, "{}: {a}->{b}", r.name);
+            assert!(
+                !ls[a].in_junction && !ls[b].in_junction,
+                "{}: {a}->{b}",
+                r.name
+            );
             assert_ne!(ls[a].road, ls[b].road, "{}: {a}->{b}", r.name);
         }
         all += ms.len();
