@@ -18,7 +18,7 @@ pub mod fastnet;
 pub mod fixed_loop;
 pub mod golden;
 pub mod inspect;
-pub mod mcap_log;
+pub use mcap_log;
 pub mod nn;
 pub mod obs_check;
 pub mod ppo;

@@ -1,6 +1,19 @@
 //! MCAP logs of `reins run`: recording ([`LogWriter`]), streaming reading ([`LogReader`])
 //! and bit-exact replay through the runtime ([`replay`](replay::replay)).
 //!
+//! Principal types:
+//! - [`LogWriter`]: creates a log, writes its metadata, policy attachment and step messages;
+//! - [`LogReader`]: streams a log as [`LogEvent`]s (the step channels as [`read::Msg`]), with
+//!   memory bounded by one record;
+//! - [`replay()`] with [`ReplayOptions`]: feeds a log's observations to `runtime::Policy` and
+//!   compares every decision, giving a [`ReplayReport`] and its [`Divergence`]s;
+//! - [`RunMeta`]: the run a log records; [`LogError`]: every way writing, reading or
+//!   replaying fails, naming the file;
+//! - [`schema`]: the channels' message structs and JSON schemas.
+//!
+//! Inside reins it depends on `runtime` and `model_format` only, not on the trainer, so the
+//! Python package and other tools read and replay logs without building the trainer.
+//!
 //! A log is one MCAP file with zstd chunks:
 //! - a metadata record `reins.run` ([`RunMeta`]: policy CRC and length, action-space label,
 //!   map, route, seed, rate, reins version), written first;

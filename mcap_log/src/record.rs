@@ -1,4 +1,4 @@
-//! [`LogWriter`]: writes a reins log (see the module docs of [`crate::mcap_log`]).
+//! [`LogWriter`]: writes a reins log (see the [crate docs](crate)).
 
 use std::collections::BTreeMap;
 use std::fs::File;
