@@ -48,7 +48,9 @@ pub mod junction;
 pub mod junction_outcome;
 pub mod map;
 pub mod maps;
+#[cfg(feature = "pictures")]
 pub mod picture;
+#[cfg(feature = "pictures")]
 pub mod picture_junction;
 pub mod random_route;
 pub mod reward;
