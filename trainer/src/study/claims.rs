@@ -45,6 +45,11 @@ pub fn seed_targets(
     (target, by)
 }
 
+/// `N steps`, or `never`.
+fn with_unit(t: Option<u64>) -> String {
+    t.map_or_else(|| "never".into(), |n| format!("{n} steps"))
+}
+
 fn fmt_steps(t: Option<u64>) -> String {
     t.map_or_else(|| "never".into(), |v| v.to_string())
 }
@@ -160,10 +165,10 @@ pub fn claims_md(
         let (w, n) = seed_wins(by, "rel-0.5", "f-0.5");
         let _ = writeln!(
             s,
-            "| Rel-0.5 reaches R_tgt before F-0.5 | 1,024,000 vs 1,884,160 steps | {} vs {} steps \
+            "| Rel-0.5 reaches R_tgt before F-0.5 | 1,024,000 vs 1,884,160 steps | {} vs {} \
              (per seed: {} vs {}; earlier in {w} of {n} seeds) | {} |",
-            fmt_steps(t("rel-0.5")),
-            fmt_steps(t("f-0.5")),
+            with_unit(t("rel-0.5")),
+            with_unit(t("f-0.5")),
             by.get("rel-0.5").map_or("-".into(), |v| t_cell(v)),
             by.get("f-0.5").map_or("-".into(), |v| t_cell(v)),
             verdict(earlier(t("rel-0.5"), t("f-0.5")))
@@ -197,11 +202,11 @@ pub fn claims_md(
         if has(narrow) && has(wide) {
             let _ = writeln!(
                 s,
-                "| {} learns worse than {} | later or never | {} vs {} steps | {} |",
+                "| {} learns worse than {} | later or never | {} vs {} | {} |",
                 paper_label(wide),
                 paper_label(narrow),
-                fmt_steps(t(wide)),
-                fmt_steps(t(narrow)),
+                with_unit(t(wide)),
+                with_unit(t(narrow)),
                 verdict(earlier(t(narrow), t(wide)))
             );
             rows += 1;
@@ -326,7 +331,7 @@ mod tests {
             &SeedTargets::new(),
         );
         assert!(
-            md.contains("| Rel-1.0 learns worse than Rel-0.5 | later or never | 1000 vs 3000 steps | **does not hold** |"),
+            md.contains("| Rel-1.0 learns worse than Rel-0.5 | later or never | 1000 steps vs 3000 steps | **does not hold** |"),
             "{md}"
         );
     }
