@@ -86,30 +86,38 @@ pub fn quantize_f32_to(x: f32, scale: f32, zero_point: i32, min: i32, max: i32) 
     r.saturating_add(zero_point).clamp(min, max)
 }
 
-/// Splits a real multiplier in `(0, 2^31)` into a Q31 multiplier and shift (TFLite's
-/// `QuantizeMultiplier`), for building test graphs and for exporters. Zero or a negative or
-/// non-finite value gives `(0, 0)`; the shift is clamped to the validated `-31..=30`.
+/// Splits a real multiplier into a Q31 multiplier and shift (TFLite's `QuantizeMultiplier`),
+/// for exporters and test graphs: `real ~= m / 2^31 * 2^shift`. Zero or a negative or
+/// non-finite value gives `(0, 0)`, as does one too small for the validated shift `-31`; one
+/// of `2^30` or more saturates to the largest representable, `(i32::MAX, 30)`.
 pub fn quantize_multiplier(real: f64) -> (i32, i8) {
     if !(real.is_finite() && real > 0.0) {
         return (0, 0);
     }
-    // real = q * 2^shift with q in [0.5, 1): found by halving/doubling (no libm in no_std).
+    // real = q * 2^shift with q in [0.5, 1): found by halving/doubling (exact in binary
+    // floating point, and no libm in no_std).
     let (mut q, mut shift) = (real, 0i32);
-    while q >= 1.0 && shift < 64 {
+    while q >= 1.0 && shift <= 31 {
         q /= 2.0;
         shift += 1;
     }
-    while q < 0.5 && shift > -64 {
+    while q < 0.5 && shift >= -32 {
         q *= 2.0;
         shift -= 1;
+    }
+    if shift > 30 {
+        return (i32::MAX, 30);
+    }
+    if shift < -31 {
+        return (0, 0);
     }
     let mut m = (q * (1u64 << 31) as f64 + 0.5) as i64;
     if m == 1i64 << 31 {
         m /= 2;
         shift += 1;
+        if shift > 30 {
+            return (i32::MAX, 30);
+        }
     }
-    if shift < -31 {
-        return (0, 0);
-    }
-    (m.min(i32::MAX as i64) as i32, shift.min(30) as i8)
+    (m as i32, shift as i8)
 }

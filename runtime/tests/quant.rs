@@ -122,6 +122,30 @@ fn quantize_multiplier_round_trips() {
     assert_eq!(quantize_multiplier(f64::NAN), (0, 0));
 }
 
+/// The exporter once had its own split that saturated at `2^30` where this one kept the
+/// mantissa and clamped the shift (a multiplier of `2^31` came back as about `2^30 * 0.5`).
+#[test]
+fn quantize_multiplier_saturates_at_two_to_the_thirty() {
+    let below = 2f64.powi(30) * (1.0 - 1e-12);
+    let (m, s) = quantize_multiplier(below);
+    assert_eq!(s, 30);
+    let back = m as f64 / (1u64 << 31) as f64 * 2f64.powi(30);
+    assert!((back - below).abs() <= below * 1e-9, "({m}, {s}) -> {back}");
+    for r in [
+        2f64.powi(30),
+        1.5 * 2f64.powi(30),
+        2f64.powi(31),
+        1e30,
+        f64::MAX,
+    ] {
+        assert_eq!(quantize_multiplier(r), (i32::MAX, 30), "{r}");
+    }
+    // The small end: 2^-32 still has a representable shift of -31, half of it does not.
+    assert_eq!(quantize_multiplier(2f64.powi(-32)), (1 << 30, -31));
+    assert_eq!(quantize_multiplier(2f64.powi(-33)), (0, 0));
+    assert_eq!(quantize_multiplier(f64::MIN_POSITIVE), (0, 0));
+}
+
 fn edge_i32() -> impl Strategy<Value = i32> {
     prop_oneof![
         any::<i32>(),

@@ -48,35 +48,9 @@ impl QParams {
     }
 }
 
-/// TFLite's QuantizeMultiplier: `m` = `q * 2^shift` with `q` a Q31 in [0.5, 1).
-pub fn quantize_multiplier(m: f64) -> (i32, i8) {
-    if !(m.is_finite() && m > 0.0) {
-        return (0, 0);
-    }
-    let mut shift = m.log2().floor() as i32 + 1;
-    let mut q = m / 2f64.powi(shift);
-    // log2 can be off by one at exact powers of two.
-    while q >= 1.0 {
-        q /= 2.0;
-        shift += 1;
-    }
-    while q < 0.5 {
-        q *= 2.0;
-        shift -= 1;
-    }
-    let mut qi = (q * (1i64 << 31) as f64).round() as i64;
-    if qi == 1i64 << 31 {
-        qi /= 2;
-        shift += 1;
-    }
-    if shift < -31 {
-        return (0, 0);
-    }
-    if shift > 30 {
-        return (i32::MAX, 30);
-    }
-    (qi as i32, shift as i8)
-}
+/// The runtime's own split of a real multiplier into a Q31 multiplier and shift: the
+/// exporter and the kernels' tests share one definition.
+pub use runtime::quant::quantize_multiplier;
 
 /// Per-output-channel symmetric int8 weights: returns the bytes and the per-channel scales.
 /// `w` is `[channels][per]`, or with `interleaved` (depthwise `[k][k][c]`) channel-minor.
