@@ -20,11 +20,11 @@ if [ ! -f "$OUT/train/train.done" ]; then
   fi
   touch "$OUT/train/train.done"
 fi
-# Exit 2: the file is written but float-vs-integer agreement is below 99 %:
+# Exit 3: the file is written but float-vs-integer agreement is below 99 %:
 # say so and go on; any other failure stops the job.
 rc=0
 "$REINS" export "$OUT/train" --out "$OUT/rel-0.5.rpol" || rc=$?
-if [ "$rc" = 2 ]; then
+if [ "$rc" = 3 ]; then
   echo "!! export: agreement below the 99 % target (printed above); continuing with the file"
 elif [ "$rc" != 0 ]; then
   exit "$rc"

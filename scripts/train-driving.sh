@@ -41,7 +41,7 @@ fi
 t2=$(date +%s)
 rc=0
 "$REINS" export "$RUN/train" --out "fixtures/policies/$NAME.rpol" || rc=$?
-if [ "$rc" = 2 ]; then
+if [ "$rc" = 3 ]; then
   echo "!! export: agreement below the 99 % target (printed above); continuing with the file"
 elif [ "$rc" != 0 ]; then
   exit "$rc"

@@ -87,16 +87,21 @@ fn export_writes_a_policy_file_the_runtime_loads() {
     let out = d.path().join("p.rpol");
     // The exit code reflects the >= 99 % agreement target, which a barely trained tiny
     // network need not meet; the file must be written and load either way.
-    export::run(export::Args {
-        run: d.path().to_path_buf(),
+    let args = |run: &Path| export::Args {
+        run: run.to_path_buf(),
         out: out.clone(),
         calib_steps: 1000,
         holdout_steps: 200,
         max_episode_steps: 100,
         activations: export::Activations::Int16,
         rounding: export::WeightRounding::Gptq,
-    })
-    .unwrap();
+    };
+    let code = export::run(args(d.path())).unwrap();
+    // 3 (written, below target) is not 2, which every command's errors exit with.
+    assert!(
+        code == std::process::ExitCode::SUCCESS || code == std::process::ExitCode::from(3),
+        "{code:?}"
+    );
     let bytes = std::fs::read(&out).unwrap();
     // The default: int16 activations (the frame stays int8).
     let pf = model_format::PolicyFile::parse(&bytes).unwrap();
@@ -113,4 +118,8 @@ fn export_writes_a_policy_file_the_runtime_loads() {
     let mut arena = vec![0u8; n];
     let p = runtime::Policy::new(&bytes, &mut arena).expect("runtime loads the exported file");
     assert_eq!(p.config(), runtime::actions::ActionConfig::Rel05);
+    // An error (here: no run there) is an error, not a written file with a low agreement.
+    std::fs::remove_file(&out).unwrap();
+    assert!(export::run(args(&d.path().join("nowhere"))).is_err());
+    assert!(!out.exists());
 }

@@ -13,8 +13,8 @@ use trainer::export::{QuantOptions, Rounding};
 /// activation ranges on >= --calib-steps observations from deterministic rollouts on B1..B4,
 /// then runs the integer runtime beside the float network on held-out episodes and prints
 /// how often the most probable valid action matches (the target is >= 99 %) and the mean
-/// logit error. Exits 2 when agreement is below 99 % (the file is still written; 1 means an
-/// error and no file).
+/// logit error. Exits 3 when agreement is below 99 % (the file is still written); an error
+/// exits 2, as for every command, and leaves no file.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The run folder written by `reins train --out`.
@@ -99,13 +99,13 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         use std::io::Write;
         std::io::stdout().flush().ok();
         eprintln!(
-            "agreement {:.2}% is below the 99% target (exit code 2; the file is written and \
+            "agreement {:.2}% is below the 99% target (exit code 3; the file is written and \
              runs). The misses are steps where the float policy's two best actions differ by \
              less than the logit error (with --activations int8, try int16); `cargo run --release -p trainer --example \
              quant_sensitivity -- RUN` shows the margins and which tensors flip them",
             r.check.agreement * 100.0
         );
-        return Ok(ExitCode::from(2));
+        return Ok(ExitCode::from(3));
     }
     Ok(ExitCode::SUCCESS)
 }
