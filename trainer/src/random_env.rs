@@ -215,10 +215,16 @@ pub fn random_factory(maps: Option<&str>, mixed: bool) -> Result<Box<EnvFactory>
 /// The paper's training sections B1..B4 of map `name`, or none where its route set lacks them
 /// (a map without a route file trains on random routes only).
 fn paper_sections(name: &str, map: &Arc<sim::Map>) -> Result<Vec<Route>, SimEnvError> {
-    let set = RouteSet::default_for(map).map_err(|source| SimEnvError::Map {
-        map: name.to_string(),
-        source: Box::new(source),
-    })?;
+    let set = match RouteSet::default_for(map) {
+        Ok(set) => set,
+        Err(sim::SimError::NoRoutes { .. }) => return Ok(Vec::new()),
+        Err(source) => {
+            return Err(SimEnvError::Map {
+                map: name.to_string(),
+                source: Box::new(source),
+            })
+        }
+    };
     Ok(TRAIN_ROUTES
         .iter()
         .map(|r| set.get(r).cloned())
@@ -284,6 +290,21 @@ mod tests {
         other.restore(&mid).unwrap();
         let again: Vec<f32> = (0..20).map(|_| other.step(0.0, 0.2).reward).collect();
         assert_eq!(ahead, again);
+    }
+
+    #[test]
+    fn a_mixed_run_on_a_map_without_route_file_drives_random_routes_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let xodr = dir.path().join("unlisted.xodr");
+        let src =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/maps/default.xodr");
+        std::fs::copy(src, &xodr).unwrap();
+        let f = random_factory(Some(xodr.to_str().unwrap()), true).unwrap();
+        let mut env = f(0);
+        for seed in 0..40 {
+            env.reset(0, seed);
+            assert!(env.save_state()["section"].is_null(), "seed {seed}");
+        }
     }
 
     #[test]
