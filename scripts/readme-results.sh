@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Copies the study's headline tables (convergence and claims) from results/study-town07/report.md
+# Copies the study's headline tables (convergence, claims and endings) from results/study-town07/report.md
 # into the README between its study markers, so the README shows what the committed report says.
 # trainer/tests/study_results.rs fails when the two differ. Run after committing study results.
 set -euo pipefail
@@ -16,7 +16,8 @@ def section(title):
     return m.group(1).strip()
 header = rep.splitlines()[2].strip().replace("rebuilds this file from DIR", "rebuilds report.md from DIR")
 body = "\n\n".join([header, "### Convergence", section("Convergence"),
-                    "### Against the paper", section("Against the paper's headline results (SPEC §8)")])
+                    "### Against the paper", section("Against the paper's headline results (SPEC §8)"),
+                    "### How the evaluation episodes ended", section("How the evaluation episodes ended")])
 begin, end = "<!-- study:begin -->", "<!-- study:end -->"
 if begin not in text or end not in text:
     raise SystemExit(f"README.md lacks the {begin} ... {end} markers")

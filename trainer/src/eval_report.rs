@@ -54,6 +54,10 @@ pub fn markdown(r: &EvalReport) -> String {
     );
     md_table(&mut s, "Category", &r.categories);
     md_table(&mut s, "Route", &r.routes);
+    s.push_str(&crate::endings::eval_section_md(
+        &r.episodes,
+        sim::EnvConfig::default().dt,
+    ));
     junction_tables(&mut s, &r.junctions);
     s
 }

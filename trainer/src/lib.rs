@@ -3,12 +3,13 @@
 //! Modules, one concern each: `autoencoder` (pretraining), `nn` (the burn networks), `ppo`
 //! (masked PPO), `rollout` and `envs`/`sim_env` (environments), `export` (float network ->
 //! integer policy file), `fixed_loop` (the fixed-rate loop) and `mcap_log` (record/replay),
-//! `eval` and `eval_report`, `study`, `obs_check` (a policy's observation against the
+//! `eval`, `eval_report` and `endings` (how episodes end), `study`, `obs_check` (a policy's observation against the
 //! simulator's), `inspect`, `golden`.
 pub mod arch;
 pub mod autoencoder;
 pub mod calib;
 pub mod checkpoint;
+pub mod endings;
 pub mod envs;
 pub mod envs_select;
 pub mod eval;

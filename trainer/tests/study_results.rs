@@ -89,6 +89,8 @@ fn the_readme_shows_the_committed_study_tables() {
         section(&report, "Convergence"),
         "### Against the paper",
         section(&report, "Against the paper's headline results (SPEC §8)"),
+        "### How the evaluation episodes ended",
+        section(&report, "How the evaluation episodes ended"),
     ]
     .join("\n\n");
     assert!(

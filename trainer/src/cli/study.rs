@@ -353,13 +353,14 @@ fn write_report(a: &Args) -> anyhow::Result<()> {
     let md = format!(
         "# reins study ({preset} preset, map {map})\n\n{} runs ({}; seeds per method), {budget}. \
          The commands that trained them are in command.txt; `reins study --report --out DIR` \
-         rebuilds this file from DIR.\n\n![curves](curves.png)\n\n{}\n{}\n{}\n{}\n{}",
+         rebuilds this file from DIR.\n\n![curves](curves.png)\n\n{}\n{}\n{}\n{}\n{}\n{}",
         runs.len(),
         per_method.join(", "),
         conv,
         claims::seed_spread_md(target, &by_seed, &order),
         report::eval_md(&runs, &rates),
         trainer::study::sections::sections_md(&runs),
+        trainer::study::endings::endings_md(&runs, sim::EnvConfig::default().dt),
         claims::claims_md(&runs, &rates, &by_seed)
     );
     trainer::eval_report::write_atomic(&rdir.join("report.md"), md.as_bytes())?;
@@ -392,7 +393,28 @@ fn eval_from_json(v: &serde_json::Value) -> Option<trainer::eval::EvalReport> {
         routes: stats(&v["routes"])?,
         categories: stats(&v["categories"])?,
         junctions: Vec::new(),
-        episodes: Vec::new(),
+        // Each episode's ending (termination and length) for the endings table; an older
+        // eval.json without episodes gives none.
+        episodes: v["episodes"]
+            .as_array()
+            .map(|a| a.iter().filter_map(episode_from_json).collect())
+            .unwrap_or_default(),
+    })
+}
+
+fn episode_from_json(e: &serde_json::Value) -> Option<trainer::eval::EpisodeOutcome> {
+    Some(trainer::eval::EpisodeOutcome {
+        route: e["route"].as_str()?.to_string(),
+        category: e["category"].as_str()?.to_string(),
+        episode: e["episode"].as_u64()? as u32,
+        success: e["success"].as_bool()?,
+        termination: e["termination"].as_str()?.to_string(),
+        steps: e["steps"].as_u64()? as u32,
+        reward: e["reward"].as_f64()?,
+        lane_dev_m: e["lane_dev_m"].as_f64()?,
+        junctions: Vec::new(),
+        trajectory: Vec::new(),
+        evidence: Vec::new(),
     })
 }
 
