@@ -41,9 +41,9 @@ pub struct ObservationSpec {
     pub scalar_count: u8,
     /// The scalars' order, as [`ScalarKind`] ids.
     pub scalar_order: [u8; 5],
-    /// How the observation departs from the paper's, as [`obs_features`] bits. The runtime
-    /// does not read it (the caller builds observations); callers check it against what
-    /// their simulator or sensors produce.
+    /// How the policy departs from the paper, as [`obs_features`] bits: how its observation
+    /// is built (callers check those against what their simulator or sensors produce; the
+    /// runtime does not read them) and the standstill rule (which the runtime applies).
     pub features: u8,
 }
 
@@ -56,8 +56,16 @@ pub mod obs_features {
     /// The lane offset and heading scalars keep their sign (+ left, in [-1, 1]); the paper
     /// gives their magnitudes in [0, 1].
     pub const SIGNED_SCALARS: u8 = 2;
+    /// The bits that say how the observation is built (a simulator must build the same).
+    pub const OBSERVATION: u8 = ROUTE_BAND | SIGNED_SCALARS;
+    /// Not an observation bit but the one action rule that reads the observation: while the
+    /// speed scalar is below 1 km/h the coasting (throttle 0) actions are masked, so a car at
+    /// rest always drives off (the paper: no such rule; a policy whose most probable action
+    /// at rest coasts never starts under deterministic evaluation). It lives in this byte so
+    /// that files without it stay valid and runtimes that predate it refuse files with it.
+    pub const STANDSTILL_THROTTLE: u8 = 4;
     /// Every bit this version defines.
-    pub const ALL: u8 = ROUTE_BAND | SIGNED_SCALARS;
+    pub const ALL: u8 = OBSERVATION | STANDSTILL_THROTTLE;
 }
 
 /// The five scalars of SPEC §2, by id.

@@ -275,7 +275,7 @@ fn wrong_mac_count_is_refused() {
 fn observation_feature_bits_this_version_does_not_define_are_refused() {
     let (_, h, tensors) = mini_file();
     let m = Mini::new();
-    assert_eq!(h.observation.features, obs_features::ALL);
+    assert_eq!(h.observation.features, obs_features::OBSERVATION);
     let with_features = |features: u8| {
         let observation = ObservationSpec {
             features,

@@ -14,6 +14,14 @@ pub const MAX_ACTIONS: usize = 42;
 pub const MAX_STEERS: usize = 21;
 /// The relative configurations' steering deltas, in tenths.
 pub const REL_DELTAS: [i8; 5] = [-2, -1, 0, 1, 2];
+/// The speed scalar (speed / 50 km/h, SPEC §2) below which the car is at a standstill:
+/// 1 km/h, the threshold of the stall rule (SPEC §6).
+pub const STANDSTILL_SPEED: f32 = 1.0 / 50.0;
+
+/// Whether the speed scalar says the car is at a standstill (NaN: no).
+pub fn at_standstill(speed_scalar: f32) -> bool {
+    speed_scalar < STANDSTILL_SPEED
+}
 
 /// How the valid set of a configuration is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -57,6 +65,15 @@ impl Mask {
     pub fn count(&self) -> usize {
         self.as_slice().iter().filter(|v| **v).count()
     }
+    /// This mask with every coasting action (throttle 0) masked: the standstill rule. A
+    /// steering choice keeps its throttle-0.2 action, so the mask stays never all-false.
+    pub fn without_coasting(mut self) -> Mask {
+        for a in (0..self.len as usize).step_by(THROTTLES) {
+            self.valid[a] = false;
+        }
+        self
+    }
+
     /// Packed little-endian bitmask (bit i = action i valid), for logs.
     pub fn bits(&self) -> u64 {
         let mut b = 0u64;
@@ -247,6 +264,19 @@ impl ActionConfig {
         Mask {
             valid,
             len: (n_steer * THROTTLES) as u8,
+        }
+    }
+
+    /// The valid actions in state `s` when the policy may follow the standstill rule
+    /// (`model_format::obs_features::STANDSTILL_THROTTLE`): [`ActionConfig::mask`], and at
+    /// a standstill (`speed_scalar` below [`STANDSTILL_SPEED`]) only the driving actions.
+    /// The trainer and the runtime both call this, as they do `mask`.
+    pub fn mask_in(self, s: SteerState, standstill_rule: bool, speed_scalar: f32) -> Mask {
+        let m = self.mask(s);
+        if standstill_rule && at_standstill(speed_scalar) {
+            m.without_coasting()
+        } else {
+            m
         }
     }
 

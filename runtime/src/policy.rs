@@ -26,6 +26,8 @@ pub struct Policy<'a> {
     arena: &'a mut [u8],
     config: ActionConfig,
     state: SteerState,
+    /// The file asks for the standstill rule (`obs_features::STANDSTILL_THROTTLE`).
+    standstill_rule: bool,
     /// The next step is the first of an episode: fill the whole history.
     fresh: bool,
     kernels: Kernels,
@@ -102,6 +104,7 @@ impl<'a> Policy<'a> {
             arena,
             config,
             state: config.initial_state(),
+            standstill_rule: o.features & model_format::obs_features::STANDSTILL_THROTTLE != 0,
             fresh: true,
             kernels: Kernels::Fast,
             frame,
@@ -122,6 +125,11 @@ impl<'a> Policy<'a> {
     /// The action-space configuration of the file.
     pub fn config(&self) -> ActionConfig {
         self.config
+    }
+
+    /// Whether the file asks for the standstill rule (coasting masked below 1 km/h).
+    pub fn standstill_rule(&self) -> bool {
+        self.standstill_rule
     }
 
     /// The validated file.
@@ -205,8 +213,8 @@ impl<'a> Policy<'a> {
         }
         // (5) The head.
         self.run_ops(enc, self.file.header.op_count as usize, &mut after_op);
-        // (6) Masked argmax and the steering update.
-        self.decide()
+        // (6) Masked argmax and the steering update; the standstill rule reads the speed.
+        self.decide(scalars[model_format::ScalarKind::Speed as usize])
     }
 
     fn tensor(&self, id: TensorId) -> Tensor {
@@ -255,8 +263,10 @@ impl<'a> Policy<'a> {
         }
     }
 
-    fn decide(&mut self) -> Decision {
-        let mask = self.config.mask(self.state);
+    fn decide(&mut self, speed_scalar: f32) -> Decision {
+        let mask = self
+            .config
+            .mask_in(self.state, self.standstill_rule, speed_scalar);
         let n = (mask.len as usize).min(MAX_ACTIONS);
         let mut logits = [0i32; MAX_ACTIONS];
         for (a, l) in logits.iter_mut().enumerate().take(n) {

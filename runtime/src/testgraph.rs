@@ -84,7 +84,7 @@ fn header<'h>(
             scalar_count: 5,
             // Not the identity, so a test catches a runtime that ignores the order.
             scalar_order: [2, 0, 1, 4, 3],
-            features: model_format::obs_features::ALL,
+            features: model_format::obs_features::OBSERVATION,
         },
         action_space: ActionSpaceSpec {
             config: config_id,

@@ -128,3 +128,34 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    /// The standstill rule keeps every steering choice of the paper's mask and only drops
+    /// coasting, and only below 1 km/h; without the rule the speed changes nothing.
+    #[test]
+    fn the_standstill_rule_masks_coasting_at_rest_only(c in any_config(), steps in proptest::collection::vec(0usize..64, 0..30), speed in 0.0f32..1.0) {
+        let mut s = c.initial_state();
+        for pick in steps {
+            let valid: Vec<usize> = (0..c.action_count()).filter(|a| c.mask(s).valid[*a]).collect();
+            s = c.apply(s, valid[pick % valid.len()]).1;
+        }
+        let paper = c.mask(s);
+        prop_assert_eq!(c.mask_in(s, false, speed), paper);
+        let ruled = c.mask_in(s, true, speed);
+        prop_assert!(ruled.count() > 0);
+        for a in 0..c.action_count() {
+            let coast = a % 2 == 0;
+            let want = paper.valid[a] && !(coast && speed < runtime::actions::STANDSTILL_SPEED);
+            prop_assert_eq!(ruled.valid[a], want, "action {} at speed {}", a, speed);
+        }
+    }
+}
+
+#[test]
+fn the_standstill_threshold_is_one_kmh_and_nan_is_not_at_rest() {
+    use runtime::actions::at_standstill;
+    assert!(at_standstill(0.0));
+    assert!(at_standstill(0.99 / 50.0));
+    assert!(!at_standstill(1.0 / 50.0));
+    assert!(!at_standstill(f32::NAN));
+}

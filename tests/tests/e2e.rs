@@ -39,6 +39,7 @@ fn train_export_run_replay_every_decision_matches() {
         map: None,
         env: "sim".into(),
         backend: trainer::ppo::Backend::Fast,
+        standstill_throttle: false,
     };
     let factory = trainer::envs_select::factory("sim", None).unwrap();
     let mut tr = Trainer::new(spec, &encoder, &*factory).unwrap();
@@ -71,6 +72,7 @@ fn train_export_run_replay_every_decision_matches() {
         seed: 3,
         source_revision: "e2e".into(),
         note: "tests/tests/e2e.rs".into(),
+        standstill_throttle: false,
     };
     let bytes = export_policy(&net, config, &calib, &prov).unwrap();
 

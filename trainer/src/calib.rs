@@ -8,7 +8,7 @@
 use crate::envs::DrivingEnv;
 use crate::export::float_net::FloatNet;
 use crate::export::CalibEpisode;
-use runtime::actions::ActionConfig;
+use runtime::actions::{ActionConfig, Mask, SteerState};
 
 /// The most probable valid action; ties go to the lowest index (the runtime's rule).
 pub fn argmax_valid(logits: &[f32], valid: &[bool]) -> usize {
@@ -31,6 +31,32 @@ pub fn push_latent(hist: &mut Vec<Vec<f32>>, z: Vec<f32>, stack: usize) {
     }
 }
 
+/// How a float policy's choices are masked: its action space, and whether it follows the
+/// standstill rule (`ActionConfig::mask_in`), as the run it comes from was trained.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Rules {
+    pub config: ActionConfig,
+    pub standstill: bool,
+}
+
+impl Rules {
+    /// The valid actions in steering state `s` with the observation's `scalars`.
+    pub fn mask(self, s: SteerState, scalars: &[f32; 5]) -> Mask {
+        let speed = scalars[model_format::ScalarKind::Speed as usize];
+        self.config.mask_in(s, self.standstill, speed)
+    }
+}
+
+impl From<ActionConfig> for Rules {
+    /// The paper's rules: the configuration's masks alone.
+    fn from(config: ActionConfig) -> Rules {
+        Rules {
+            config,
+            standstill: false,
+        }
+    }
+}
+
 /// Runs one deterministic episode of at most `max_steps` steps on `route` and returns its
 /// observations (the first one included) and whether it ended in success.
 pub fn run_episode(
@@ -39,9 +65,11 @@ pub fn run_episode(
     seed: u64,
     max_steps: usize,
     net: &FloatNet,
-    config: ActionConfig,
+    rules: impl Into<Rules>,
     stack: usize,
 ) -> (CalibEpisode, bool) {
+    let rules = rules.into();
+    let config = rules.config;
     let mut obs = env.reset(route, seed);
     let mut state = config.initial_state();
     let mut hist: Vec<Vec<f32>> = Vec::new();
@@ -50,7 +78,7 @@ pub fn run_episode(
         ep.steps.push((obs.frame.clone(), obs.scalars));
         push_latent(&mut hist, net.encode(&obs.frame[..]), stack);
         let (logits, _) = net.head(&hist, &obs.scalars);
-        let mask = config.mask(state);
+        let mask = rules.mask(state, &obs.scalars);
         let a = argmax_valid(&logits, mask.as_slice());
         let (d, next) = config.apply(state, a);
         state = next;

@@ -100,6 +100,7 @@ pub fn policy_for_with(
         seed,
         source_revision: "golden".into(),
         note: "random weights, synthetic calibration".into(),
+        standstill_throttle: false,
     };
     let q = QuantOptions {
         activations,

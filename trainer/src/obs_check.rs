@@ -4,7 +4,7 @@
 use model_format::obs_features;
 
 /// What `sim` builds today: the route as a lane-wide band, signed offset and heading.
-pub const SIM_FEATURES: u8 = obs_features::ALL;
+pub const SIM_FEATURES: u8 = obs_features::OBSERVATION;
 
 /// A policy trained on other observations than the simulator's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -37,7 +37,9 @@ pub fn describe(features: u8) -> String {
 }
 
 /// Ok when a policy with `features` can run on the simulator's observations.
+/// The standstill bit is an action rule, not part of the observation: it is ignored here.
 pub fn check(features: u8) -> Result<(), ObservationMismatch> {
+    let features = features & obs_features::OBSERVATION;
     if features == SIM_FEATURES {
         Ok(())
     } else {

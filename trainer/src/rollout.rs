@@ -109,6 +109,8 @@ pub struct SlotStep {
 pub struct VecEnv {
     slots: Vec<Slot>,
     pub config: ActionConfig,
+    /// Masks follow the standstill rule (`ActionConfig::mask_in`); off after `new`.
+    pub standstill_rule: bool,
     stack: usize,
     /// Wall seconds spent stepping environments (simulator + BEV + reward) and encoding
     /// their frames, since creation: the rollout's phases for `reins bench`.
@@ -149,6 +151,7 @@ impl VecEnv {
         VecEnv {
             slots,
             config,
+            standstill_rule: false,
             stack,
             env_s: 0.0,
             encode_s: 0.0,
@@ -190,7 +193,8 @@ impl VecEnv {
                 latents.extend_from_slice(z);
             }
             scalars.push(s.scalars);
-            masks.push(self.config.mask(s.steer));
+            let speed = s.scalars[model_format::ScalarKind::Speed as usize];
+            masks.push(self.config.mask_in(s.steer, self.standstill_rule, speed));
         }
     }
 
@@ -306,6 +310,7 @@ impl VecEnv {
         Ok(VecEnv {
             slots,
             config,
+            standstill_rule: false,
             stack,
             env_s: 0.0,
             encode_s: 0.0,

@@ -29,6 +29,7 @@ fn train_args(config: &str, out: &Path, steps: u64) -> train::Args {
         ent_coef: None,
         out: Some(out.to_path_buf()),
         resume: None,
+        standstill_throttle: false,
         quiet: true,
     }
 }
@@ -122,4 +123,50 @@ fn export_writes_a_policy_file_the_runtime_loads() {
     std::fs::remove_file(&out).unwrap();
     assert!(export::run(args(&d.path().join("nowhere"))).is_err());
     assert!(!out.exists());
+}
+
+#[test]
+fn the_standstill_rule_goes_from_train_through_export_into_the_runtime() {
+    let d = tempfile::tempdir().unwrap();
+    let mut a = train_args("rel-0.5", d.path(), 256);
+    a.standstill_throttle = true;
+    train::run(a).unwrap();
+    let spec = std::fs::read_to_string(d.path().join("run.json")).unwrap();
+    assert!(spec.contains("\"standstill_throttle\": true"), "{spec}");
+    let out = d.path().join("p.rpol");
+    let code = export::run(export::Args {
+        run: d.path().to_path_buf(),
+        out: out.clone(),
+        calib_steps: 1000,
+        holdout_steps: 200,
+        max_episode_steps: 100,
+        activations: export::Activations::Int16,
+        rounding: export::WeightRounding::Gptq,
+    })
+    .unwrap();
+    assert_ne!(code, std::process::ExitCode::from(2));
+    let bytes = std::fs::read(&out).unwrap();
+    let pf = model_format::PolicyFile::parse(&bytes).unwrap();
+    assert_ne!(
+        pf.header.observation.features & model_format::obs_features::STANDSTILL_THROTTLE,
+        0
+    );
+    let mut arena = vec![0u8; runtime::Policy::arena_bytes(&bytes).unwrap()];
+    let mut p = runtime::Policy::new(&bytes, &mut arena).unwrap();
+    assert!(p.standstill_rule());
+    // At rest every coasting action is masked and the car drives; moving, coasting is valid.
+    let frame = [0u8; runtime::FRAME_BYTES];
+    let d0 = p.step(&frame, &[0.0; 5]);
+    assert!(d0.throttle > 0.0, "{d0:?}");
+    assert!(
+        d0.mask.as_slice().iter().step_by(2).all(|v| !v),
+        "{:?}",
+        d0.mask
+    );
+    let d1 = p.step(&frame, &[0.2, 0.3, 0.0, 0.0, 0.0]);
+    assert!(
+        d1.mask.as_slice().iter().step_by(2).any(|v| *v),
+        "{:?}",
+        d1.mask
+    );
 }

@@ -39,6 +39,7 @@ fn spec(config: &str, backend: Backend) -> RunSpec {
         map: None,
         env: "toy".into(),
         backend,
+        standstill_throttle: false,
     }
 }
 

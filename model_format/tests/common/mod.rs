@@ -35,7 +35,7 @@ pub fn header() -> Header<'static> {
             stack: 4,
             scalar_count: 5,
             scalar_order: [0, 1, 2, 3, 4],
-            features: obs_features::ALL,
+            features: obs_features::OBSERVATION,
         },
         action_space: ActionSpaceSpec {
             config: 7,

@@ -182,6 +182,8 @@ fn one_run(a: &Args, c: ActionConfig, seed: u64, encoder: &Path) -> anyhow::Resu
             ent_coef: None,
             out: (!resume).then(|| dir.clone()),
             resume: resume.then(|| dir.clone()),
+            // The study compares the paper's action spaces under the paper's rules.
+            standstill_throttle: false,
             quiet: false,
         };
         super::train::run(args).with_context(|| format!("training {}", dir.display()))?;

@@ -60,8 +60,14 @@ pub struct Args {
     #[arg(long, required_unless_present = "resume")]
     pub out: Option<PathBuf>,
     /// Continue the run in this folder from its newest checkpoint.
-    #[arg(long, conflicts_with_all = ["config", "out", "encoder", "reward_scale", "ent_coef", "routes", "backend"])]
+    #[arg(long, conflicts_with_all = ["config", "out", "encoder", "reward_scale", "ent_coef", "routes", "backend", "standstill_throttle"])]
     pub resume: Option<PathBuf>,
+    /// The standstill rule, beyond the paper: below 1 km/h the coasting (throttle 0) actions
+    /// are masked, so the car always drives off from rest; recorded in the exported file,
+    /// whose runtime applies it. Without it a policy whose most probable action at rest
+    /// coasts never starts under deterministic evaluation.
+    #[arg(long)]
+    pub standstill_throttle: bool,
     /// No progress bar (logs only).
     #[arg(long)]
     pub quiet: bool,
@@ -132,6 +138,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             map: a.map.clone(),
             env: trainer::envs_select::family(&a.env, &a.routes)?,
             backend: Backend::from_name(&a.backend).expect("clap checks --backend"),
+            standstill_throttle: a.standstill_throttle,
         };
         let factory = trainer::envs_select::factory(&spec.env, spec.map.as_deref())?;
         let encoder = match &a.encoder {

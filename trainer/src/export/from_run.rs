@@ -13,7 +13,7 @@ use runtime::actions::ActionConfig;
 
 use super::float_net::FloatNet;
 use super::{export_policy_with, CalibEpisode, ExportError, ProvenanceInfo};
-use crate::calib::{argmax_valid, push_latent, run_episode};
+use crate::calib::{argmax_valid, push_latent, run_episode, Rules};
 use crate::checkpoint::{latest, read_json, CheckpointError};
 use crate::envs::DrivingEnv;
 use crate::nn::init::Init;
@@ -126,11 +126,12 @@ pub fn load_float_net(run: &Path) -> Result<(RunSpec, FloatNet, u64), ExportRunE
 pub fn collect(
     env: &mut dyn DrivingEnv,
     net: &FloatNet,
-    config: ActionConfig,
+    rules: impl Into<Rules>,
     need: usize,
     seed0: u64,
     max_steps: usize,
 ) -> Vec<CalibEpisode> {
+    let rules = rules.into();
     let routes = env.train_routes().max(1);
     let stack = net.arch.stack as usize;
     let (mut eps, mut n, mut i) = (Vec::new(), 0, 0u64);
@@ -141,7 +142,7 @@ pub fn collect(
             seed0 + i,
             max_steps,
             net,
-            config,
+            rules,
             stack,
         );
         n += ep.steps.len();
@@ -168,10 +169,14 @@ pub fn export_run(run: &Path, o: &ExportOptions) -> Result<ExportReport, ExportR
         }
     })?;
     let mut env = factory(0);
+    let rules = Rules {
+        config,
+        standstill: spec.standstill_throttle,
+    };
     let calib = collect(
         &mut *env,
         &net,
-        config,
+        rules,
         o.calib_steps,
         CALIB_SEED,
         o.max_episode_steps,
@@ -179,7 +184,7 @@ pub fn export_run(run: &Path, o: &ExportOptions) -> Result<ExportReport, ExportR
     let held = collect(
         &mut *env,
         &net,
-        config,
+        rules,
         o.holdout_steps,
         HOLDOUT_SEED,
         o.max_episode_steps,
@@ -189,6 +194,7 @@ pub fn export_run(run: &Path, o: &ExportOptions) -> Result<ExportReport, ExportR
         seed: spec.seed,
         source_revision: o.revision.clone(),
         note: format!("config={} preset={}", spec.config, spec.arch.preset),
+        standstill_throttle: spec.standstill_throttle,
     };
     let bytes = export_policy_with(&net, config, &calib, &prov, o.quant)?;
     let check = agreement(&bytes, &net, config, &held)?;
@@ -219,6 +225,11 @@ pub fn agreement(
     let mut arena = vec![0u8; arena_len];
     let mut policy = runtime::Policy::new(bytes, &mut arena).map_err(rt)?;
     let stack = net.arch.stack as usize;
+    // The float path masks as the file says the runtime will.
+    let rules = Rules {
+        config,
+        standstill: policy.standstill_rule(),
+    };
     let (mut same, mut total) = (0usize, 0usize);
     let (mut same_clear, mut clear) = (0usize, 0usize);
     let (mut err_sum, mut err_max, mut abs_sum, mut entries) = (0f64, 0f64, 0f64, 0usize);
@@ -229,7 +240,7 @@ pub fn agreement(
         for (frame, scalars) in &ep.steps {
             push_latent(&mut hist, net.encode(&frame[..]), stack);
             let (logits, _) = net.head(&hist, scalars);
-            let mask = config.mask(state);
+            let mask = rules.mask(state, scalars);
             let fa = argmax_valid(&logits, mask.as_slice());
             policy.set_steer_state(state);
             let d = policy.step(frame, scalars);

@@ -39,6 +39,9 @@ pub struct ProvenanceInfo {
     pub seed: u64,
     pub source_revision: String,
     pub note: String,
+    /// The run trained with the standstill rule: the file asks the runtime for it
+    /// (`obs_features::STANDSTILL_THROTTLE`).
+    pub standstill_throttle: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -227,7 +230,12 @@ pub fn export_policy_with(
             stack: net.arch.stack,
             scalar_count: 5,
             scalar_order: [0, 1, 2, 3, 4],
-            features: model_format::obs_features::ALL,
+            features: model_format::obs_features::OBSERVATION
+                | if provenance.standstill_throttle {
+                    model_format::obs_features::STANDSTILL_THROTTLE
+                } else {
+                    0
+                },
         },
         action_space: ActionSpaceSpec {
             config: config.id(),

@@ -71,6 +71,7 @@ pub fn trainer_bench(
         map: None,
         env: "bench".into(),
         backend,
+        standstill_throttle: false,
     };
     let encoder = Encoder::new(&arch, &mut Init::new(1, &infer_device()));
     let mut tr = Trainer::new(spec, &encoder, factory)?;

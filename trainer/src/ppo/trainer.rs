@@ -41,6 +41,11 @@ pub struct RunSpec {
     /// fast path and was trained by burn, so it resumes with burn.
     #[serde(default = "Backend::reference")]
     pub backend: Backend,
+    /// The standstill rule (`runtime::actions::ActionConfig::mask_in`): below 1 km/h the
+    /// coasting actions are masked, in training and in the exported file. Not the paper's;
+    /// off unless asked for (a run description without it predates it: off).
+    #[serde(default)]
+    pub standstill_throttle: bool,
 }
 
 /// The implementation of the rollout's forward passes and the PPO update. Both compute SB3
@@ -165,7 +170,7 @@ impl Trainer {
         let fast = (spec.backend == Backend::Fast)
             .then(|| FastHead::from_burn(&spec.arch, action.action_count(), &head));
         let mut rng_episode = stream(spec.seed, 2);
-        let venv = VecEnv::new(
+        let mut venv = VecEnv::new(
             factory,
             spec.ppo.n_envs,
             action,
@@ -173,6 +178,7 @@ impl Trainer {
             &mut rng_episode,
             &enc,
         );
+        venv.standstill_rule = spec.standstill_throttle;
         Ok(Trainer {
             action,
             enc,
@@ -458,12 +464,12 @@ impl Trainer {
             }
             .into());
         }
-        let venv = VecEnv::restore(factory, action, spec.arch.stack as usize, &st.slots).map_err(
-            |detail| TrainError::EnvRestore {
+        let mut venv = VecEnv::restore(factory, action, spec.arch.stack as usize, &st.slots)
+            .map_err(|detail| TrainError::EnvRestore {
                 path: p.clone(),
                 detail,
-            },
-        )?;
+            })?;
+        venv.standstill_rule = spec.standstill_throttle;
         Ok(Trainer {
             spec,
             action,
@@ -555,6 +561,7 @@ mod tests {
                 map: None,
                 env: "toy".into(),
                 backend: Backend::Fast,
+                standstill_throttle: false,
             };
             let enc = Encoder::new(&arch, &mut Init::new(2, &infer_device()));
             let factory = |_i: usize| Box::new(ToyLane::default()) as Box<dyn DrivingEnv>;
@@ -581,5 +588,41 @@ mod tests {
             }
             assert!(restricted > 0, "{label}: no step had a restricted mask");
         }
+    }
+
+    #[test]
+    fn with_the_standstill_rule_no_rollout_step_coasts_at_rest() {
+        let arch = ArchSpec::tiny();
+        let spec = RunSpec {
+            arch: arch.clone(),
+            config: "rel-0.5".into(),
+            ppo: PpoConfig::tiny(),
+            total_steps: 128,
+            seed: 1,
+            threads: 2,
+            map: None,
+            env: "sim".into(),
+            backend: Backend::Fast,
+            standstill_throttle: true,
+        };
+        let enc = Encoder::new(&arch, &mut Init::new(2, &infer_device()));
+        let factory = crate::envs_select::factory("sim", None).unwrap();
+        let mut t = Trainer::new(spec, &enc, &*factory).unwrap();
+        let (buf, _) = t.collect();
+        let mut at_rest = 0;
+        for i in 0..buf.masks.len() {
+            let speed = buf.scalars[i][model_format::ScalarKind::Speed as usize];
+            if runtime::actions::at_standstill(speed) {
+                at_rest += 1;
+                // Coasting actions are the even indices (throttle index 0).
+                assert!(
+                    (0..buf.masks[i].len()).step_by(2).all(|a| !buf.masks[i][a]),
+                    "step {i}: a coasting action is valid at {speed}"
+                );
+                assert_eq!(buf.actions[i] % 2, 1, "step {i}: coasted at rest");
+            }
+        }
+        // Every episode starts at rest, and the car needs a few steps to reach 1 km/h.
+        assert!(at_rest >= 2, "no rollout step at a standstill");
     }
 }
