@@ -36,9 +36,10 @@ fn sxtb16_ror8(x: u32) -> u32 {
 #[inline(always)]
 fn smlad(a: u32, b: u32, acc: i32) -> i32 {
     let r: i32;
-    // SAFETY: as `sxtb16`; SMLAD may set the sticky Q flag, which nothing here reads.
+    // SAFETY: register-only, as `sxtb16`. SMLAD may set the sticky Q flag (overflow of the
+    // sum), which nothing here reads; it is a flag, so `preserves_flags` must not be claimed.
     unsafe {
-        asm!("smlad {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack, preserves_flags))
+        asm!("smlad {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack))
     };
     r
 }
@@ -47,9 +48,9 @@ fn smlad(a: u32, b: u32, acc: i32) -> i32 {
 #[inline(always)]
 fn smlabb(a: u32, b: u32, acc: i32) -> i32 {
     let r: i32;
-    // SAFETY: as `smlad` (may set the sticky Q flag, which nothing reads).
+    // SAFETY: as `smlad` (may set the sticky Q flag: no `preserves_flags`).
     unsafe {
-        asm!("smlabb {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack, preserves_flags))
+        asm!("smlabb {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack))
     };
     r
 }
@@ -60,7 +61,7 @@ fn smlatt(a: u32, b: u32, acc: i32) -> i32 {
     let r: i32;
     // SAFETY: as `smlad`.
     unsafe {
-        asm!("smlatt {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack, preserves_flags))
+        asm!("smlatt {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack))
     };
     r
 }
@@ -205,7 +206,8 @@ pub fn dot2x2(p: &[i16], n: usize, w0: &[i8], w1: &[i8]) -> [i32; 4] {
                 x = out(reg) _,
                 lo = out(reg) _,
                 v = out(reg) _,
-                options(pure, readonly, nostack, preserves_flags)
+                // No `preserves_flags`: SMLAD may set the sticky Q flag.
+                options(pure, readonly, nostack)
             );
         }
     }

@@ -22,18 +22,18 @@ pub fn widen(x: &[i8], zp: i32, out: &mut [i16]) {
 /// vector, after widening and before the dot products.
 #[inline(always)]
 pub fn prepare(p: &mut [i16]) {
-    #[cfg(target_arch = "arm")]
+    #[cfg(reins_arm_dsp)]
     imp::prepare(p);
-    #[cfg(not(target_arch = "arm"))]
+    #[cfg(not(reins_arm_dsp))]
     let _ = p;
 }
 
 /// `Σ p[i] * w[i]` for `i < p.len()`, wrapping. `w` must be at least as long as `p`.
 #[inline(always)]
 pub fn dot(p: &[i16], w: &[i8]) -> i32 {
-    #[cfg(target_arch = "arm")]
+    #[cfg(reins_arm_dsp)]
     return imp::dot(p, w);
-    #[cfg(not(target_arch = "arm"))]
+    #[cfg(not(reins_arm_dsp))]
     {
         let w = &w[..p.len()];
         let mut acc = 0i32;
@@ -49,10 +49,10 @@ pub fn dot(p: &[i16], w: &[i8]) -> i32 {
 pub const LANES: usize = imp::LANES;
 
 /// Channels a depthwise step ([`dw_mac`]) handles at once.
-#[cfg(target_arch = "arm")]
+#[cfg(reins_arm_dsp)]
 pub const DW_GROUP: usize = imp::DW_GROUP;
 /// Channels a depthwise step ([`dw_mac`]) handles at once.
-#[cfg(not(target_arch = "arm"))]
+#[cfg(not(reins_arm_dsp))]
 pub const DW_GROUP: usize = 16;
 
 /// One depthwise tap for [`DW_GROUP`] channels: `r[j] += (x[j] - zp) * w[j]`, wrapping
@@ -60,9 +60,9 @@ pub const DW_GROUP: usize = 16;
 /// elsewhere a fixed-width loop the compiler vectorises.
 #[inline(always)]
 pub fn dw_mac(r: &mut [i32; DW_GROUP], x: &[i8], w: &[i8], zp: i32) {
-    #[cfg(target_arch = "arm")]
+    #[cfg(reins_arm_dsp)]
     imp::dw_mac(r, x, w, zp);
-    #[cfg(not(target_arch = "arm"))]
+    #[cfg(not(reins_arm_dsp))]
     {
         let (x, w) = (&x[..DW_GROUP], &w[..DW_GROUP]);
         for j in 0..DW_GROUP {
@@ -81,9 +81,9 @@ pub const PAIR_OFFSET: usize = 1024;
 #[inline(always)]
 pub fn dot2x2(p: &[i16], n: usize, w0: &[i8], w1: &[i8]) -> [i32; 4] {
     let n = n.min(PAIR_OFFSET);
-    #[cfg(target_arch = "arm")]
+    #[cfg(reins_arm_dsp)]
     return imp::dot2x2(p, n, w0, w1);
-    #[cfg(not(target_arch = "arm"))]
+    #[cfg(not(reins_arm_dsp))]
     {
         let (a, b) = (&p[..n], &p[PAIR_OFFSET..][..n]);
         [dot(a, w0), dot(a, w1), dot(b, w0), dot(b, w1)]
@@ -104,7 +104,7 @@ pub fn dot4(p: &[i16], w: [&[i8]; 4]) -> [i32; 4] {
     imp::dot4(p, w)
 }
 
-#[cfg(not(any(target_arch = "x86_64", target_arch = "arm")))]
+#[cfg(not(any(target_arch = "x86_64", reins_arm_dsp)))]
 mod imp {
     const L: usize = 16;
     const H: usize = L / 2;
@@ -378,7 +378,7 @@ mod imp {
     }
 }
 
-#[cfg(target_arch = "arm")]
+#[cfg(reins_arm_dsp)]
 #[path = "arm_dsp.rs"]
 mod imp;
 

@@ -40,7 +40,7 @@ const DW: usize = 64;
 /// Depthwise loop order: groups of [`DW_GROUP`] channels with the taps innermost (the
 /// Cortex-M4's DSP step, AVX2), or the channels of the whole block innermost (SSE2, where
 /// that measured faster).
-const DW_TAPS_INNER: bool = cfg!(any(target_arch = "arm", target_feature = "avx2"));
+const DW_TAPS_INNER: bool = cfg!(any(reins_arm_dsp, target_feature = "avx2"));
 
 /// `acc[c] += Σ_j p[j] * w[(c0 + c) * stride + i0 + j]` for `c < cb`: rows of a `[cout][stride]`
 /// weight matrix, columns `[i0, i0 + p.len())`.
@@ -103,12 +103,12 @@ fn rows_into2(p: &[i16], n: usize, w: &[i8], c0: usize, acc_a: &mut [i32], acc_b
             c += 1;
         }
     }
-    #[cfg(not(any(target_arch = "x86_64", target_arch = "arm")))]
+    #[cfg(not(any(target_arch = "x86_64", reins_arm_dsp)))]
     {
         rows_into(&p[..n], w, n, 0, c0, acc_a);
         rows_into(&p[PAIR_OFFSET..][..n], w, n, 0, c0, acc_b);
     }
-    #[cfg(target_arch = "arm")]
+    #[cfg(reins_arm_dsp)]
     {
         let cb = acc_a.len().min(acc_b.len());
         // The block's rows in pairs (chunks: no per-row bounds check in the loop).
@@ -315,7 +315,7 @@ pub fn conv<A: Act, B: Act>(
     // at a time against the padded patch.
     // Off the Cortex-M4 the pair path's exact-length rows would add a scalar tail per row,
     // so there it is taken only when the field is whole SIMD steps anyway.
-    let pair = padded <= PAIR_OFFSET && (cfg!(target_arch = "arm") || field == padded);
+    let pair = padded <= PAIR_OFFSET && (cfg!(reins_arm_dsp) || field == padded);
     for oy in 0..s.ho {
         let mut ox = 0;
         while ox < s.wo {

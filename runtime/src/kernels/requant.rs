@@ -153,7 +153,7 @@ impl ChannelParams {
         let rmul = &self.rmul[k..k + n];
         let out = &mut out[..n];
         let (khi, sh) = (&self.khi[k..k + n], &self.sh[k..k + n]);
-        #[cfg(target_arch = "arm")]
+        #[cfg(reins_arm_dsp)]
         if self.dsp {
             for j in 0..n {
                 out[j] = B::put(requant_dsp(acc[j], m[j], khi[j], sh[j] as u32, oq));
