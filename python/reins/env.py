@@ -85,6 +85,7 @@ class ReinsEnv(gym.Env):
         seed: int = 0,
         start_noise: bool | None = None,
         render_mode: str | None = None,
+        standstill_throttle: bool = False,
     ):
         if render_mode is not None:
             raise ValueError(f"render_mode: expected None (reins renders nothing), found {render_mode!r}")
@@ -94,6 +95,7 @@ class ReinsEnv(gym.Env):
             _spec(action_space, "action_space"),
             _seed(seed),
             start_noise,
+            bool(standstill_throttle),
         )
         self.render_mode = None
         self.action_space = spaces.Discrete(self._env.n_actions)
@@ -143,6 +145,7 @@ def make_env(
     action_space: str = "rel-0.5",
     seed: int = 0,
     start_noise: bool | None = None,
+    standstill_throttle: bool = False,
 ) -> ReinsEnv:
     """A reins driving environment.
 
@@ -158,5 +161,15 @@ def make_env(
     - ``start_noise``: start each episode up to 0.5 m / 0.1 rad off the lane centre; ``None``
       is the trainer's choice: on for ``"train"`` and ``"random"``, off for named routes (as
       evaluation and ``reins run`` drive them).
+    - ``standstill_throttle``: the standstill rule of ``reins train --standstill-throttle``
+      (beyond the paper): below 1 km/h ``action_masks()`` masks the coasting (throttle 0)
+      actions, so a car at rest always drives off.
     """
-    return ReinsEnv(map=map, routes=routes, action_space=action_space, seed=seed, start_noise=start_noise)
+    return ReinsEnv(
+        map=map,
+        routes=routes,
+        action_space=action_space,
+        seed=seed,
+        start_noise=start_noise,
+        standstill_throttle=standstill_throttle,
+    )

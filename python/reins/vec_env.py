@@ -32,6 +32,7 @@ class ReinsVecEnv:
         action_space: str = "rel-0.5",
         seed: int = 0,
         start_noise: bool | None = None,
+        standstill_throttle: bool = False,
     ):
         n = _seed(n, "n")
         self._venv = _reins.VecEnv(
@@ -41,6 +42,7 @@ class ReinsVecEnv:
             _spec(action_space, "action_space"),
             _seed(seed),
             start_noise,
+            bool(standstill_throttle),
         )
         self._actions: np.ndarray | None = None
         self._started = [time.perf_counter()] * n
@@ -229,8 +231,17 @@ def make_vec_env(
     action_space: str = "rel-0.5",
     seed: int = 0,
     start_noise: bool | None = None,
+    standstill_throttle: bool = False,
 ) -> ReinsVecEnv:
     """``n`` environments as :func:`reins.make_env` makes them (environment ``i``'s RNG starts
     from ``seed + i``), stepped in parallel in Rust threads. An SB3 ``VecEnv`` when
     stable-baselines3 is installed, so sb3-contrib's ``MaskablePPO`` takes it as it is."""
-    return _vec_env_class()(n, map=map, routes=routes, action_space=action_space, seed=seed, start_noise=start_noise)
+    return _vec_env_class()(
+        n,
+        map=map,
+        routes=routes,
+        action_space=action_space,
+        seed=seed,
+        start_noise=start_noise,
+        standstill_throttle=standstill_throttle,
+    )

@@ -197,7 +197,10 @@ impl Driving {
 
     /// The valid actions now (before a reset: those of the episode start).
     pub fn mask(&self) -> Mask {
-        self.world.config.mask(self.steer)
+        let speed = self.scalars[model_format::ScalarKind::Speed as usize];
+        self.world
+            .config
+            .mask_in(self.steer, self.world.standstill_throttle, speed)
     }
 
     /// The stacked frames, oldest first (`STACK * FRAME_BYTES`).

@@ -20,7 +20,7 @@ pub struct PyEnv {
 #[pymethods]
 impl PyEnv {
     #[new]
-    #[pyo3(signature = (map, routes, action_space, seed, start_noise=None))]
+    #[pyo3(signature = (map, routes, action_space, seed, start_noise=None, standstill_throttle=false))]
     fn new(
         py: Python<'_>,
         map: &str,
@@ -28,10 +28,12 @@ impl PyEnv {
         action_space: &str,
         seed: u64,
         start_noise: Option<bool>,
+        standstill_throttle: bool,
     ) -> PyResult<Self> {
-        let world = py
+        let mut world = py
             .detach(|| World::load(map, routes, action_space, start_noise))
             .map_err(errors::setup)?;
+        world.standstill_throttle = standstill_throttle;
         Ok(PyEnv {
             inner: Driving::new(Arc::new(world), seed),
         })

@@ -89,6 +89,32 @@ impl PyPolicy {
         decision_tuple(py, &d)
     }
 
+    /// The frame latent the encoder computed at the last `step` (dequantized float32, one
+    /// value per latent channel; zeros before the first step): the frozen encoder's features,
+    /// for a features extractor trained elsewhere (the SB3 cross-check).
+    fn latent<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        let p = self.loaded.borrow_policy();
+        let id = p.file().header.io.latent;
+        let t = p.file().tensors()[id as usize];
+        let bytes = p.tensor_bytes(id).unwrap_or(&[]);
+        let zp = t.zero_point as f32;
+        let v: Vec<f32> = match t.dtype {
+            model_format::DType::I16 => bytes
+                .chunks_exact(2)
+                .map(|b| (f32::from(i16::from_le_bytes([b[0], b[1]])) - zp) * t.scale)
+                .collect(),
+            model_format::DType::I32 => bytes
+                .chunks_exact(4)
+                .map(|b| (i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f32 - zp) * t.scale)
+                .collect(),
+            model_format::DType::I8 => bytes
+                .iter()
+                .map(|&b| (f32::from(b as i8) - zp) * t.scale)
+                .collect(),
+        };
+        PyArray1::from_vec(py, v)
+    }
+
     /// Starts a new episode: steering back to 0.0, and the next frame fills the history.
     fn reset(&mut self) {
         self.loaded.with_policy_mut(|p| p.reset());

@@ -83,6 +83,9 @@ pub struct World {
     pub config: ActionConfig,
     /// Start episodes off the lane centre (the trainer does on B1..B4 and random routes).
     pub start_noise: bool,
+    /// The standstill rule (`reins train --standstill-throttle`): below 1 km/h the coasting
+    /// actions are masked. Off after `load`, as in the paper.
+    pub standstill_throttle: bool,
 }
 
 impl World {
@@ -118,6 +121,7 @@ impl World {
             routes: source,
             config,
             start_noise: start_noise.unwrap_or(noise),
+            standstill_throttle: false,
         })
     }
 }

@@ -38,7 +38,7 @@ pub struct PyVecEnv {
 impl PyVecEnv {
     /// `n` environments; environment `i`'s RNG starts from `seed + i`.
     #[new]
-    #[pyo3(signature = (n, map, routes, action_space, seed, start_noise=None))]
+    #[pyo3(signature = (n, map, routes, action_space, seed, start_noise=None, standstill_throttle=false))]
     fn new(
         py: Python<'_>,
         n: usize,
@@ -47,15 +47,17 @@ impl PyVecEnv {
         action_space: &str,
         seed: u64,
         start_noise: Option<bool>,
+        standstill_throttle: bool,
     ) -> PyResult<Self> {
         if n == 0 {
             return Err(PyValueError::new_err(
                 "n: expected at least one environment, found 0",
             ));
         }
-        let world = py
+        let mut world = py
             .detach(|| World::load(map, routes, action_space, start_noise))
             .map_err(errors::setup)?;
+        world.standstill_throttle = standstill_throttle;
         let world = Arc::new(world);
         let envs = (0..n)
             .map(|i| Driving::new(world.clone(), seed.wrapping_add(i as u64)))

@@ -158,3 +158,21 @@ def test_named_and_random_routes():
     assert len(names) == 4 and all(n.startswith("rand-") for n in names)
     obs, *_ = rnd.step(REL_HOLD_FAST)
     assert obs["frames"].shape == (4, 64, 64, 3)
+
+
+def test_the_standstill_rule_masks_coasting_at_rest_only():
+    plain = reins.make_env("town07", routes="A", action_space="rel-0.5")
+    plain.reset()
+    assert plain.action_masks().all(), "the paper's Rel-0.5 at rest allows every action"
+    env = reins.make_env("town07", routes="A", action_space="rel-0.5", standstill_throttle=True)
+    env.reset()
+    mask = env.action_masks()
+    # Even indices coast (throttle 0): masked at rest; every steering choice can still drive.
+    assert not mask[0::2].any() and mask[1::2].all()
+    with pytest.raises(ValueError, match="masked"):
+        env.step(4)
+    for _ in range(40):
+        _, _, terminated, truncated, info = env.step(5)
+        assert not (terminated or truncated)
+    assert info["speed_kmh"] > 1.0
+    assert env.action_masks()[0::2].all(), "moving, coasting is allowed again"

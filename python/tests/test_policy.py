@@ -110,3 +110,18 @@ def test_replay_errors_name_the_file(tmp_path):
         reins.replay(LOG, policy=other)
     d = reins.replay(LOG, policy=other, force=True)
     assert d is not None and d.step == 0
+
+
+def test_the_latent_is_the_encoders_output_of_the_last_frame(log):
+    p = reins.Policy(POLICY)
+    assert not p.latent().any(), "zeros before the first step"
+    steps = log["steps"]
+    p.step(steps[0]["frame"], steps[0]["scalars"])
+    z0 = p.latent()
+    assert z0.dtype == np.float32 and z0.ndim == 1 and z0.size > 0 and z0.any()
+    # The encoder sees only the frame: other scalars, same latent; another frame, another one.
+    p.step(steps[0]["frame"], [0.0] * 5)
+    np.testing.assert_array_equal(p.latent(), z0)
+    later = next(s for s in steps if not np.array_equal(s["frame"], steps[0]["frame"]))
+    p.step(later["frame"], later["scalars"])
+    assert not np.array_equal(p.latent(), z0)
