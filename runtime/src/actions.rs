@@ -23,6 +23,20 @@ pub fn at_standstill(speed_scalar: f32) -> bool {
     speed_scalar < STANDSTILL_SPEED
 }
 
+/// The most probable valid action: the first index of the largest logit among the valid
+/// ones (ties go to the lowest index; only a strictly greater logit replaces the best); 0
+/// when none is valid (a mask never is all-false). The runtime decides on its int32 logits
+/// and the trainer's float reference on f32 logits with this one rule.
+pub fn argmax_valid<T: PartialOrd + Copy>(logits: &[T], valid: &[bool]) -> usize {
+    let mut best: Option<(usize, T)> = None;
+    for (i, (&l, &ok)) in logits.iter().zip(valid).enumerate() {
+        if ok && best.is_none_or(|(_, b)| l > b) {
+            best = Some((i, l));
+        }
+    }
+    best.map_or(0, |b| b.0)
+}
+
 /// How the valid set of a configuration is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MaskKind {

@@ -272,15 +272,8 @@ impl<'a> Policy<'a> {
         for (a, l) in logits.iter_mut().enumerate().take(n) {
             *l = self.read_i32(self.logits.0 + 4 * a);
         }
-        // Ties go to the lowest index: only a strictly greater logit replaces the best.
-        // The mask is never all-false, so `best` is always a valid action.
-        let mut best: Option<usize> = None;
-        for a in 0..n {
-            if mask.valid[a] && best.is_none_or(|b| logits[a] > logits[b]) {
-                best = Some(a);
-            }
-        }
-        let action = best.unwrap_or(0);
+        // The mask is never all-false, so the action is always a valid one.
+        let action = crate::actions::argmax_valid(&logits[..n], &mask.valid[..n]);
         let (d, next) = self.config.apply(self.state, action);
         self.state = next;
         let value = self.read_i32(self.value.0);

@@ -159,3 +159,20 @@ fn the_standstill_threshold_is_one_kmh_and_nan_is_not_at_rest() {
     assert!(!at_standstill(1.0 / 50.0));
     assert!(!at_standstill(f32::NAN));
 }
+
+#[test]
+fn argmax_valid_takes_the_first_largest_valid_logit() {
+    use runtime::actions::argmax_valid;
+    // The largest logit is masked; of the tied valid ones the lowest index wins.
+    assert_eq!(
+        argmax_valid(&[5, 9, 5, 7, 7], &[true, false, true, true, true]),
+        3
+    );
+    assert_eq!(argmax_valid(&[1.0f32, 2.0, 2.0], &[true, true, true]), 1);
+    assert_eq!(argmax_valid(&[-3i32, -1], &[true, false]), 0);
+    // The float and int32 paths agree on the same ordering.
+    let f = [0.25f32, -1.0, 0.75, 0.75];
+    let q = [25i32, -100, 75, 75];
+    let m = [true, true, true, false];
+    assert_eq!(argmax_valid(&f, &m), argmax_valid(&q, &m));
+}

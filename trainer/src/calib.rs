@@ -10,16 +10,8 @@ use crate::export::float_net::FloatNet;
 use crate::export::CalibEpisode;
 use runtime::actions::{ActionConfig, Mask, SteerState};
 
-/// The most probable valid action; ties go to the lowest index (the runtime's rule).
-pub fn argmax_valid(logits: &[f32], valid: &[bool]) -> usize {
-    let mut best = None;
-    for (i, (l, ok)) in logits.iter().zip(valid).enumerate() {
-        if *ok && best.is_none_or(|(_, b)| *l > b) {
-            best = Some((i, *l));
-        }
-    }
-    best.map(|b| b.0).unwrap_or(0)
-}
+/// The most probable valid action, by the runtime's own rule (ties to the lowest index).
+pub use runtime::actions::argmax_valid;
 
 /// A sliding window of the last `stack` latents; the first latent fills it (SPEC §2).
 pub fn push_latent(hist: &mut Vec<Vec<f32>>, z: Vec<f32>, stack: usize) {
