@@ -34,6 +34,19 @@ fn train_args(config: &str, out: &Path, steps: u64) -> train::Args {
     }
 }
 
+/// A quick export of `run` into `out` (int16 activations, GPTQ, as `reins export` defaults).
+fn export_args(run: &Path, out: &Path) -> export::Args {
+    export::Args {
+        run: run.to_path_buf(),
+        out: out.to_path_buf(),
+        calib_steps: 1000,
+        holdout_steps: 200,
+        max_episode_steps: 100,
+        activations: export::Activations::Int16,
+        rounding: export::WeightRounding::Gptq,
+    }
+}
+
 #[test]
 fn every_label_trains_on_the_tiny_preset() {
     for c in runtime::actions::ActionConfig::ALL {
@@ -88,15 +101,7 @@ fn export_writes_a_policy_file_the_runtime_loads() {
     let out = d.path().join("p.rpol");
     // The exit code reflects the >= 99 % agreement target, which a barely trained tiny
     // network need not meet; the file must be written and load either way.
-    let args = |run: &Path| export::Args {
-        run: run.to_path_buf(),
-        out: out.clone(),
-        calib_steps: 1000,
-        holdout_steps: 200,
-        max_episode_steps: 100,
-        activations: export::Activations::Int16,
-        rounding: export::WeightRounding::Gptq,
-    };
+    let args = |run: &Path| export_args(run, &out);
     let code = export::run(args(d.path())).unwrap();
     // 3 (written, below target) is not 2, which every command's errors exit with.
     assert!(
@@ -134,16 +139,7 @@ fn the_standstill_rule_goes_from_train_through_export_into_the_runtime() {
     let spec = std::fs::read_to_string(d.path().join("run.json")).unwrap();
     assert!(spec.contains("\"standstill_throttle\": true"), "{spec}");
     let out = d.path().join("p.rpol");
-    let code = export::run(export::Args {
-        run: d.path().to_path_buf(),
-        out: out.clone(),
-        calib_steps: 1000,
-        holdout_steps: 200,
-        max_episode_steps: 100,
-        activations: export::Activations::Int16,
-        rounding: export::WeightRounding::Gptq,
-    })
-    .unwrap();
+    let code = export::run(export_args(d.path(), &out)).unwrap();
     assert_ne!(code, std::process::ExitCode::from(2));
     let bytes = std::fs::read(&out).unwrap();
     let pf = model_format::PolicyFile::parse(&bytes).unwrap();
