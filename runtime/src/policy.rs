@@ -15,7 +15,8 @@ pub const FRAME_BYTES: usize = 64 * 64 * 3;
 pub const SCALARS: usize = 5;
 
 /// A loaded policy: the validated file, the arena its tensors live in, and the steering
-/// state its masks depend on.
+/// state its masks depend on (a file with the standstill rule also masks by each step's speed
+/// scalar, `ActionConfig::mask_in`).
 ///
 /// Memory is the arena the caller passes (at least [`Policy::arena_bytes`]); nothing is
 /// allocated. Each `step` costs the same for every input: every loop bound comes from the
