@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use runtime::actions::{Decoded, Mask, SteerState};
+use runtime::actions::{Decoded, Mask, MaskRules, SteerState};
 use sim::bev::FRAME_BYTES;
 use sim::{Command, Env, EnvConfig, RewardTerms, SimError, StepInfo, Termination, VehicleParams};
 
@@ -197,10 +197,11 @@ impl Driving {
 
     /// The valid actions now (before a reset: those of the episode start).
     pub fn mask(&self) -> Mask {
-        let speed = self.scalars[model_format::ScalarKind::Speed as usize];
-        self.world
-            .config
-            .mask_in(self.steer, self.world.standstill_throttle, speed)
+        let rules = MaskRules {
+            config: self.world.config,
+            standstill: self.world.standstill_throttle,
+        };
+        rules.mask(self.steer, &self.scalars)
     }
 
     /// The stacked frames, oldest first (`STACK * FRAME_BYTES`).

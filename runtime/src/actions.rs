@@ -18,6 +18,34 @@ pub const REL_DELTAS: [i8; 5] = [-2, -1, 0, 1, 2];
 /// 1 km/h, the threshold of the stall rule (SPEC §6).
 pub const STANDSTILL_SPEED: f32 = 1.0 / 50.0;
 
+/// A policy's masking: its configuration and whether it follows the standstill rule
+/// (`model_format::obs_features::STANDSTILL_THROTTLE`). The runtime, the trainer's rollouts
+/// and calibration, and the Python environments all mask through this.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MaskRules {
+    pub config: ActionConfig,
+    pub standstill: bool,
+}
+
+impl MaskRules {
+    /// The valid actions in steering state `s`, given this step's scalars (in
+    /// `model_format::ScalarKind` order; the standstill rule reads the speed).
+    pub fn mask(self, s: SteerState, scalars: &[f32; 5]) -> Mask {
+        let speed = scalars[model_format::ScalarKind::Speed as usize];
+        self.config.mask_in(s, self.standstill, speed)
+    }
+}
+
+impl From<ActionConfig> for MaskRules {
+    /// The paper's rules: the configuration's masks alone.
+    fn from(config: ActionConfig) -> MaskRules {
+        MaskRules {
+            config,
+            standstill: false,
+        }
+    }
+}
+
 /// Whether the speed scalar says the car is at a standstill (NaN: no).
 pub fn at_standstill(speed_scalar: f32) -> bool {
     speed_scalar < STANDSTILL_SPEED

@@ -1,6 +1,6 @@
 //! [`Policy`]: load a validated file onto a caller-owned arena, then step it.
 
-use crate::actions::{ActionConfig, SteerState, MAX_ACTIONS};
+use crate::actions::{ActionConfig, MaskRules, SteerState, MAX_ACTIONS};
 use crate::decision::Decision;
 use crate::error::Error;
 use crate::exec::{self, range, Kernels};
@@ -214,8 +214,8 @@ impl<'a> Policy<'a> {
         }
         // (5) The head.
         self.run_ops(enc, self.file.header.op_count as usize, &mut after_op);
-        // (6) Masked argmax and the steering update; the standstill rule reads the speed.
-        self.decide(scalars[model_format::ScalarKind::Speed as usize])
+        // (6) Masked argmax and the steering update (the standstill rule reads the speed).
+        self.decide(scalars)
     }
 
     fn tensor(&self, id: TensorId) -> Tensor {
@@ -264,10 +264,12 @@ impl<'a> Policy<'a> {
         }
     }
 
-    fn decide(&mut self, speed_scalar: f32) -> Decision {
-        let mask = self
-            .config
-            .mask_in(self.state, self.standstill_rule, speed_scalar);
+    fn decide(&mut self, scalars: &[f32; SCALARS]) -> Decision {
+        let rules = MaskRules {
+            config: self.config,
+            standstill: self.standstill_rule,
+        };
+        let mask = rules.mask(self.state, scalars);
         let n = (mask.len as usize).min(MAX_ACTIONS);
         let mut logits = [0i32; MAX_ACTIONS];
         for (a, l) in logits.iter_mut().enumerate().take(n) {

@@ -8,7 +8,6 @@
 use crate::envs::DrivingEnv;
 use crate::export::float_net::FloatNet;
 use crate::export::CalibEpisode;
-use runtime::actions::{ActionConfig, Mask, SteerState};
 
 /// The most probable valid action, by the runtime's own rule (ties to the lowest index).
 pub use runtime::actions::argmax_valid;
@@ -23,31 +22,8 @@ pub fn push_latent(hist: &mut Vec<Vec<f32>>, z: Vec<f32>, stack: usize) {
     }
 }
 
-/// How a float policy's choices are masked: its action space, and whether it follows the
-/// standstill rule (`ActionConfig::mask_in`), as the run it comes from was trained.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Rules {
-    pub config: ActionConfig,
-    pub standstill: bool,
-}
-
-impl Rules {
-    /// The valid actions in steering state `s` with the observation's `scalars`.
-    pub fn mask(self, s: SteerState, scalars: &[f32; 5]) -> Mask {
-        let speed = scalars[model_format::ScalarKind::Speed as usize];
-        self.config.mask_in(s, self.standstill, speed)
-    }
-}
-
-impl From<ActionConfig> for Rules {
-    /// The paper's rules: the configuration's masks alone.
-    fn from(config: ActionConfig) -> Rules {
-        Rules {
-            config,
-            standstill: false,
-        }
-    }
-}
+/// How a float policy's choices are masked: the runtime's rules, as the run was trained.
+pub use runtime::actions::MaskRules as Rules;
 
 /// Runs one deterministic episode of at most `max_steps` steps on `route` and returns its
 /// observations (the first one included) and whether it ended in success.

@@ -14,7 +14,7 @@ use burn::prelude::*;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use runtime::actions::{ActionConfig, Mask, SteerState};
+use runtime::actions::{ActionConfig, Mask, MaskRules, SteerState};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -193,8 +193,11 @@ impl VecEnv {
                 latents.extend_from_slice(z);
             }
             scalars.push(s.scalars);
-            let speed = s.scalars[model_format::ScalarKind::Speed as usize];
-            masks.push(self.config.mask_in(s.steer, self.standstill_rule, speed));
+            let rules = MaskRules {
+                config: self.config,
+                standstill: self.standstill_rule,
+            };
+            masks.push(rules.mask(s.steer, &s.scalars));
         }
     }
 
