@@ -33,10 +33,12 @@ fn bench(c: &mut Criterion) {
     let mut frame = sim::bev::blank_frame();
     let p = route.start;
     g.bench_function("bev_raster_fast", |b| {
-        b.iter(|| sim::bev::render_raster(map.raster(), [p.x, p.y], p.yaw, &mut frame))
+        b.iter(|| sim::bev::render_raster(map.raster(), [p.x, p.y], 0.0, p.yaw, &mut frame))
     });
     g.bench_function("bev_raster_reference", |b| {
-        b.iter(|| sim::bev::render_raster_reference(map.raster(), [p.x, p.y], p.yaw, &mut frame))
+        b.iter(|| {
+            sim::bev::render_raster_reference(map.raster(), [p.x, p.y], 0.0, p.yaw, &mut frame)
+        })
     });
     g.finish();
 }

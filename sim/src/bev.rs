@@ -20,7 +20,7 @@
 //! junction turn takes. CARLA's BEV renderers draw the route as wide as the
 //! lane for the same reason.
 
-use crate::map::{Raster, RASTER_M_PER_CELL};
+use crate::map::{Raster, LAYERED, RASTER_M_PER_CELL};
 use crate::track::RoutePath;
 
 /// Frame side (pixels).
@@ -107,17 +107,19 @@ fn pixel_of(pos: [f64; 2], s: f64, c: f64, p: [f64; 2]) -> Option<(usize, usize)
     }
 }
 
-/// Reference renderer of the raster layer: one `class_at` per pixel, in f64.
+/// Reference renderer of the raster layer for a car at height `z` (m): one
+/// `class_at_height` per pixel, in f64.
 pub fn render_raster_reference(
     raster: &Raster,
     pos: [f64; 2],
+    z: f64,
     yaw: f64,
     out: &mut [u8; FRAME_BYTES],
 ) {
     for r in 0..BEV_SIZE {
         for c in 0..BEV_SIZE {
             let w = pixel_to_world(pos, yaw, r, c);
-            let rgb = PALETTE[raster.class_at(w[0], w[1]) as usize];
+            let rgb = PALETTE[raster.class_at_height(w[0], w[1], z) as usize];
             out[(r * BEV_SIZE + c) * 3..][..3].copy_from_slice(&rgb);
         }
     }
@@ -126,8 +128,17 @@ pub fn render_raster_reference(
 /// Fixed-point (32.16) incremental renderer of the raster layer: two adds,
 /// two shifts and one table read per pixel. Agrees with
 /// [`render_raster_reference`] except where a pixel centre falls within
-/// rounding of a cell edge (tested).
-pub fn render_raster(raster: &Raster, pos: [f64; 2], yaw: f64, out: &mut [u8; FRAME_BYTES]) {
+/// rounding of a cell edge (tested). Where an overpass crosses a street it
+/// shows the level nearest the car's height `z` (m), so a car on the street
+/// does not see the bridge's kerbs across its lane, nor one on the bridge the
+/// street's markings.
+pub fn render_raster(
+    raster: &Raster,
+    pos: [f64; 2],
+    z: f64,
+    yaw: f64,
+    out: &mut [u8; FRAME_BYTES],
+) {
     const ONE: f64 = 65536.0;
     let scale = ONE / RASTER_M_PER_CELL;
     let p00 = pixel_to_world(pos, yaw, 0, 0);
@@ -157,16 +168,17 @@ pub fn render_raster(raster: &Raster, pos: [f64; 2], yaw: f64, out: &mut [u8; FR
         for quad in row.chunks_exact_mut(12) {
             let mut key = 0usize;
             for p in 0..4 {
-                let class = if inside {
-                    cells[((v >> 16) as u64 * w + (u >> 16) as u64) as usize]
+                let index = if inside {
+                    Some(((v >> 16) as u64 * w + (u >> 16) as u64) as usize)
                 } else {
                     // Negative coordinates wrap to huge u64s and fail the bound too.
                     let (iu, iv) = ((u >> 16) as u64, (v >> 16) as u64);
-                    if iu < w && iv < h {
-                        cells[(iv * w + iu) as usize]
-                    } else {
-                        0
-                    }
+                    (iu < w && iv < h).then(|| (iv * w + iu) as usize)
+                };
+                let class = match index {
+                    Some(i) if cells[i] == LAYERED => raster.resolve(i, Some(z)),
+                    Some(i) => cells[i],
+                    None => 0,
                 };
                 key |= usize::from(class & 3) << (2 * p);
                 u += du_c;

@@ -7,7 +7,9 @@
 //!
 //! Principal types:
 //! - [`Map`]: an OpenDRIVE file baked by `xodr` into travel-direction lanes and
-//!   a semantic [`map::Raster`] of the whole town (built once at load);
+//!   a semantic [`map::Raster`] of the whole town (built once at load; one
+//!   surface per level where roads cross at different heights); [`maps`]
+//!   finds the built-in default and feature maps and CARLA's towns by name;
 //! - [`RouteSet`] / [`Route`]: named routes from a TOML file per map, resolved
 //!   in the map's lane graph ([`RouteCategory`] as in the paper's tables);
 //! - [`VehicleParams`]: wheelbase, track, wheel radius, steering limit and
@@ -32,7 +34,8 @@
 //! - the distance to goal is measured along the route (progress on a winding
 //!   route is then monotone), the goal radius is straight-line;
 //! - collision: a footprint corner, moved 0.3 m inward, off the drivable
-//!   raster (road, shoulder, parking, markings); there are no obstacles;
+//!   raster (road, shoulder, parking, markings; the lane-type table is in
+//!   [`map`]'s raster), read at the car's level; there are no obstacles;
 //! - lane invasion: the footprint's lateral extent crosses the route lane's
 //!   edge, counted once per crossing, not inside junctions (no markings);
 //! - excessive offset 3 m, overspeed 50 km/h, start noise ±0.5 m / ±0.1 rad

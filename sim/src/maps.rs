@@ -1,5 +1,6 @@
-//! Finding maps by name: `default` is embedded; `town01`, `town02` and
-//! `town07` live in `$REINS_SHARED/maps/` (default `<workspace>/../shared`),
+//! Finding maps by name: `default` and the feature maps ([`FEATURE_MAPS`])
+//! are the project's own and embedded; `town01`, `town02` and `town07` are
+//! CARLA's and live in `$REINS_SHARED/maps/` (default `<workspace>/../shared`),
 //! never copied into the project.
 
 use std::path::{Path, PathBuf};
@@ -23,7 +24,29 @@ pub const TOWNS: [(&str, &str); 3] = [
     ("town07", "Town07.xodr"),
 ];
 
-/// Loads `default`, a town name, or a path to a `.xodr`.
+/// The project's feature maps (`fixtures/maps/features/`, written by
+/// `fixtures/maps/gen_features.py`): one small map per road feature of the
+/// larger CARLA towns, each with routes in `fixtures/routes/<name>.toml`.
+pub const FEATURE_MAPS: [(&str, &str); 4] = [
+    (
+        "overpass",
+        include_str!("../../fixtures/maps/features/overpass.xodr"),
+    ),
+    (
+        "widening",
+        include_str!("../../fixtures/maps/features/widening.xodr"),
+    ),
+    (
+        "roundabout",
+        include_str!("../../fixtures/maps/features/roundabout.xodr"),
+    ),
+    (
+        "parking",
+        include_str!("../../fixtures/maps/features/parking.xodr"),
+    ),
+];
+
+/// Loads `default`, a feature map's name, a town name, or a path to a `.xodr`.
 pub fn load(name_or_path: &str) -> Result<Map, SimError> {
     load_in(name_or_path, &shared_maps_dir())
 }
@@ -33,6 +56,10 @@ pub fn load_in(name_or_path: &str, maps_dir: &Path) -> Result<Map, SimError> {
     let key = name_or_path.to_ascii_lowercase();
     if key == "default" {
         return Ok(Map::default_map());
+    }
+    if let Some((name, xml)) = FEATURE_MAPS.iter().find(|(n, _)| *n == key) {
+        let source = format!("embedded:fixtures/maps/features/{name}.xodr");
+        return Map::from_source(xml, name, Path::new(&source));
     }
     if let Some((_, file)) = TOWNS.iter().find(|(n, _)| *n == key) {
         let path = maps_dir.join(file);

@@ -156,7 +156,7 @@ struct RouteDef {
     parts: Option<usize>,
 }
 
-const FIXTURES: [(&str, &str); 4] = [
+const FIXTURES: [(&str, &str); 8] = [
     (
         "default",
         include_str!("../../fixtures/routes/default.toml"),
@@ -164,6 +164,22 @@ const FIXTURES: [(&str, &str); 4] = [
     ("town07", include_str!("../../fixtures/routes/town07.toml")),
     ("town01", include_str!("../../fixtures/routes/town01.toml")),
     ("town02", include_str!("../../fixtures/routes/town02.toml")),
+    (
+        "overpass",
+        include_str!("../../fixtures/routes/overpass.toml"),
+    ),
+    (
+        "widening",
+        include_str!("../../fixtures/routes/widening.toml"),
+    ),
+    (
+        "roundabout",
+        include_str!("../../fixtures/routes/roundabout.toml"),
+    ),
+    (
+        "parking",
+        include_str!("../../fixtures/routes/parking.toml"),
+    ),
 ];
 
 impl RouteSet {

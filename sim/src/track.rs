@@ -15,6 +15,8 @@ pub struct RoutePath {
     points: Vec<[f64; 2]>,
     tangents: Vec<[f64; 2]>,
     widths: Vec<f64>,
+    /// Height of the lane's centreline at each point (m).
+    heights: Vec<f64>,
     /// Whether the segment starting at each point lies in a junction.
     junction: Vec<bool>,
     /// Which road stretch each point belongs to (changes at each new road).
@@ -56,6 +58,7 @@ impl RoutePath {
                     l.points[i],
                     l.tangents[i],
                     l.widths[i],
+                    l.heights.get(i).copied().unwrap_or(0.0),
                     l.in_junction,
                     group,
                 );
@@ -75,6 +78,7 @@ impl RoutePath {
                 lerp2(self.points[i], self.points[i + 1], t),
                 norm(lerp2(self.tangents[i], self.tangents[i + 1], t)),
                 self.widths[i] + (self.widths[i + 1] - self.widths[i]) * t,
+                self.heights[i] + (self.heights[i + 1] - self.heights[i]) * t,
                 self.junction[i],
                 self.group[i],
             );
@@ -86,6 +90,7 @@ impl RoutePath {
                     self.points[i],
                     self.tangents[i],
                     self.widths[i],
+                    self.heights[i],
                     self.junction[i],
                     self.group[i],
                 );
@@ -129,6 +134,14 @@ impl RoutePath {
     pub fn point_at(&self, s: f64) -> [f64; 2] {
         let i = self.segment_at(s);
         lerp2(self.points[i], self.points[i + 1], self.local_t(i, s))
+    }
+
+    /// Height of the road (m) at arc length `s` (clamped): where a car on
+    /// the route is, for the levels of an overpass.
+    pub fn height_at(&self, s: f64) -> f64 {
+        let i = self.segment_at(s);
+        let t = self.local_t(i, s);
+        self.heights[i] + (self.heights[i + 1] - self.heights[i]) * t
     }
 
     /// Heading (rad) at arc length `s` (clamped).
@@ -301,12 +314,13 @@ struct RoutePathParts {
     points: Vec<[f64; 2]>,
     tangents: Vec<[f64; 2]>,
     widths: Vec<f64>,
+    heights: Vec<f64>,
     junction: Vec<bool>,
     group: Vec<u32>,
 }
 
 impl Builder {
-    fn push(&mut self, pt: [f64; 2], tan: [f64; 2], w: f64, junction: bool, group: u32) {
+    fn push(&mut self, pt: [f64; 2], tan: [f64; 2], w: f64, z: f64, junction: bool, group: u32) {
         // Consecutive lanes share their joint point; keep one. The segment starting there
         // belongs to the new lane, so the point takes its junction flag and road group.
         if let Some(&last) = self.p.points.last() {
@@ -319,6 +333,7 @@ impl Builder {
         self.p.points.push(pt);
         self.p.tangents.push(tan);
         self.p.widths.push(w);
+        self.p.heights.push(z);
         self.p.junction.push(junction);
         self.p.group.push(group);
     }
@@ -330,6 +345,7 @@ impl Builder {
             self.p.points.push([p[0] + t[0] * 1e-3, p[1] + t[1] * 1e-3]);
             self.p.tangents.push(t);
             self.p.widths.push(self.p.widths[0]);
+            self.p.heights.push(self.p.heights[0]);
             self.p.junction.push(self.p.junction[0]);
             self.p.group.push(self.p.group[0]);
         }
@@ -345,6 +361,7 @@ impl Builder {
             points: self.p.points,
             tangents: self.p.tangents,
             widths: self.p.widths,
+            heights: self.p.heights,
             junction: self.p.junction,
             group: self.p.group,
             cum,
@@ -383,7 +400,7 @@ mod tests {
     fn line() -> RoutePath {
         let mut b = Builder::default();
         for i in 0..=10 {
-            b.push([f64::from(i) * 10.0, 0.0], [1.0, 0.0], 3.5, false, 0);
+            b.push([f64::from(i) * 10.0, 0.0], [1.0, 0.0], 3.5, 0.0, false, 0);
         }
         b.finish()
     }

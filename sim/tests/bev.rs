@@ -8,8 +8,8 @@ use sim::bev::{self, BEV_SIZE, EGO_RGB, FRAME_BYTES, ROUTE_RGB};
 fn mismatches(raster: &sim::map::Raster, pos: [f64; 2], yaw: f64) -> usize {
     let mut fast = bev::blank_frame();
     let mut reference = bev::blank_frame();
-    bev::render_raster(raster, pos, yaw, &mut fast);
-    bev::render_raster_reference(raster, pos, yaw, &mut reference);
+    bev::render_raster(raster, pos, 0.0, yaw, &mut fast);
+    bev::render_raster_reference(raster, pos, 0.0, yaw, &mut reference);
     fast.chunks(3)
         .zip(reference.chunks(3))
         .filter(|(a, b)| a != b)

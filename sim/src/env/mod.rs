@@ -133,7 +133,7 @@ impl Env {
         }
         let proj = self.project();
         let cfg = self.cfg;
-        let collision = self.off_road();
+        let collision = self.off_road(self.height(&proj));
         let ep = self.ep.as_mut().expect("checked above");
         let st = &mut ep.st;
         st.cursor = proj.segment;
@@ -314,20 +314,33 @@ impl Env {
             .project_near(ep.st.vehicle.position, ep.st.cursor)
     }
 
-    fn off_road(&self) -> bool {
+    /// The car's height (m): the route's at the car's projection. The car
+    /// keeps within a few metres of its route (the offset limit), so this is
+    /// the level it drives on where an overpass crosses a street.
+    fn height(&self, proj: &Projection) -> f64 {
+        self.ep
+            .as_ref()
+            .expect("reset")
+            .route
+            .path
+            .height_at(proj.s)
+    }
+
+    fn off_road(&self, z: f64) -> bool {
         let st = &self.ep.as_ref().expect("reset").st;
         let raster = self.map.raster();
         st.vehicle
             .corners(&self.vehicle, f64::from(self.cfg.collision_margin_m))
             .iter()
-            .any(|c| !raster.class_at(c[0], c[1]).is_drivable())
+            .any(|c| !raster.class_at_height(c[0], c[1], z).is_drivable())
     }
 
     fn observe(&self, proj: &Projection) -> Observation {
         let ep = self.ep.as_ref().expect("reset");
         let v = &ep.st.vehicle;
         let mut frame = bev::blank_frame();
-        bev::render_raster(self.map.raster(), v.position, v.yaw, &mut frame);
+        let z = self.height(proj);
+        bev::render_raster(self.map.raster(), v.position, z, v.yaw, &mut frame);
         bev::draw_overlays(
             &mut frame,
             &ep.route.path,

@@ -1,12 +1,27 @@
 //! Maps: an OpenDRIVE file baked by `xodr` into lanes in travel direction,
 //! plus a semantic raster of the whole town for the BEV frame and the
 //! off-road check.
+//!
+//! Which lane types paint what ([`class_of_lane`]), in painting order:
+//!
+//! | lane type | class | why |
+//! |---|---|---|
+//! | sidewalk, curb, median, border | [`Class::Sidewalk`] | paved, not for cars: a collision |
+//! | driving, bidirectional, bus, taxi, HOV, entry, exit, on/off/connecting ramp, slip lane, shared | [`Class::Road`] | traffic lanes (xodr's routing predicate) |
+//! | shoulder, parking, biking, stop, restricted, road works | [`Class::Road`] | paved beside the traffic lanes: a car may stand there |
+//! | none, tram, rail, special 1-3, unknown | not painted ([`Class::OffRoad`]) | no surface a car may use |
+//!
+//! Edges of traffic lanes outside junctions are painted [`Class::Marking`] last.
+//! Where roads cross at different heights a cell keeps one surface per level
+//! ([`LevelCell`]); [`Raster::class_at_height`] reads the one nearest the car.
 
+mod levels;
 mod raster;
 
 use std::path::{Path, PathBuf};
 
-pub use raster::{Class, Raster, RASTER_M_PER_CELL};
+pub use levels::{LevelCell, LAYERED, LEVEL_GAP_M, MAX_LEVELS};
+pub use raster::{class_of_lane, Class, Raster, RASTER_M_PER_CELL};
 
 use crate::error::SimError;
 
@@ -33,6 +48,9 @@ pub struct MapLane {
     pub tangents: Vec<[f64; 2]>,
     /// Lane width at each point (m).
     pub widths: Vec<f64>,
+    /// Height of the centreline at each point (m): the road's elevation
+    /// profile, which tells an overpass from the street below it.
+    pub heights: Vec<f64>,
     /// Indices into [`Map::lanes`] of the lanes driven into off the end.
     pub successors: Vec<usize>,
 }
@@ -99,7 +117,7 @@ impl Map {
         Self::from_source(xml, name, Path::new(name))
     }
 
-    fn from_source(xml: &str, name: &str, source: &Path) -> Result<Map, SimError> {
+    pub(crate) fn from_source(xml: &str, name: &str, source: &Path) -> Result<Map, SimError> {
         let net = xodr::load_str(xml).map_err(|e| SimError::OpenDrive {
             path: source.to_path_buf(),
             message: e.to_string(),
@@ -228,9 +246,11 @@ fn bake_lanes_raw(net: &xodr::RoadNetwork) -> Vec<MapLane> {
             let mut widths: Vec<f64> = (0..points.len())
                 .map(|i| f64::from(*l.widths.get(i).or(l.widths.last()).unwrap_or(&l.width)))
                 .collect();
+            let mut heights: Vec<f64> = l.center.points().iter().map(|p| f64::from(p.z)).collect();
             if l.direction == xodr::Direction::Backward {
                 points.reverse();
                 widths.reverse();
+                heights.reverse();
                 tangents.reverse();
                 for t in &mut tangents {
                     *t = [-t[0], -t[1]];
@@ -246,6 +266,7 @@ fn bake_lanes_raw(net: &xodr::RoadNetwork) -> Vec<MapLane> {
                 points,
                 tangents,
                 widths,
+                heights,
                 successors: l
                     .successors
                     .iter()

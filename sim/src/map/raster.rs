@@ -1,7 +1,13 @@
 //! A semantic raster of the whole map, built once at load. The BEV frame and
 //! the off-road check sample it, so a step costs a few thousand table reads
 //! however large the town is.
+//!
+//! Lanes paint by type ([`class_of_lane`], the table in [`crate::map`]);
+//! where roads cross at different heights a cell keeps one surface per level
+//! ([`super::LevelCell`]); [`Raster::class_at_height`] reads the one nearest
+//! the car.
 
+use super::levels::{LevelBuilder, LevelCell, LAYERED};
 use super::MapLane;
 
 /// Cell size (m). Half a BEV pixel, so a lane marking painted two cells wide
@@ -29,6 +35,24 @@ pub enum Class {
     Marking = 3,
 }
 
+/// The class a lane of `kind` paints, `None` for a lane that paints nothing
+/// (the table in [`crate::map`]).
+pub fn class_of_lane(kind: xodr::LaneType) -> Option<Class> {
+    use xodr::LaneType as T;
+    if kind.is_drivable()
+        || matches!(
+            kind,
+            T::Shoulder | T::Parking | T::Biking | T::Stop | T::Restricted | T::RoadWorks
+        )
+    {
+        Some(Class::Road)
+    } else if matches!(kind, T::Sidewalk | T::Curb | T::Median | T::Border) {
+        Some(Class::Sidewalk)
+    } else {
+        None
+    }
+}
+
 impl Class {
     /// Whether a car may stand on it.
     pub fn is_drivable(self) -> bool {
@@ -36,7 +60,8 @@ impl Class {
     }
 }
 
-/// The rasterised map: row-major `u8` [`Class`] cells, row 0 at the minimum y.
+/// The rasterised map: row-major `u8` [`Class`] cells, row 0 at the minimum y;
+/// a cell byte of [`LAYERED`] means the cell's surfaces are in `levels`.
 #[derive(Debug, Clone)]
 pub struct Raster {
     /// World x of the corner of cell (0, 0).
@@ -49,20 +74,8 @@ pub struct Raster {
     pub height: usize,
     /// Cell classes, `height * width`.
     pub cells: Vec<u8>,
-}
-
-fn paints_road(kind: xodr::LaneType) -> bool {
-    use xodr::LaneType as T;
-    kind.is_drivable()
-        || matches!(
-            kind,
-            T::Shoulder | T::Parking | T::Biking | T::Stop | T::Restricted | T::RoadWorks
-        )
-}
-
-fn paints_sidewalk(kind: xodr::LaneType) -> bool {
-    use xodr::LaneType as T;
-    matches!(kind, T::Sidewalk | T::Curb | T::Median | T::Border)
+    /// The cells holding more than one level, sorted by index.
+    pub levels: Vec<LevelCell>,
 }
 
 impl Raster {
@@ -96,34 +109,84 @@ impl Raster {
             width,
             height,
             cells: vec![Class::OffRoad as u8; width * height],
+            levels: Vec::new(),
         };
-        for l in lanes.iter().filter(|l| paints_sidewalk(l.kind)) {
-            r.fill_lane(l, Class::Sidewalk);
-        }
-        for l in lanes.iter().filter(|l| paints_road(l.kind)) {
-            r.fill_lane(l, Class::Road);
+        let mut lv = LevelBuilder::new(width * height);
+        for class in [Class::Sidewalk, Class::Road] {
+            for l in lanes
+                .iter()
+                .filter(|l| class_of_lane(l.kind) == Some(class))
+            {
+                r.fill_lane(&mut lv, l, class);
+            }
         }
         for l in lanes.iter().filter(|l| l.is_drivable() && !l.in_junction) {
             for side in [1.0, -1.0] {
                 let edge = edge_points(l, side);
-                for seg in edge.windows(2) {
-                    r.stroke(seg[0], seg[1], MARKING_HALF_WIDTH_M, Class::Marking);
+                for (k, seg) in edge.windows(2).enumerate() {
+                    let z = quad_height(l, k);
+                    r.stroke(
+                        &mut lv,
+                        seg[0],
+                        seg[1],
+                        z,
+                        MARKING_HALF_WIDTH_M,
+                        Class::Marking,
+                    );
                 }
             }
         }
+        r.levels = lv.finish();
         r
     }
 
-    /// The class at world (x, y); [`Class::OffRoad`] outside the raster.
+    /// The class at world (x, y) seen from above: on a cell with several
+    /// levels, the highest. [`Class::OffRoad`] outside the raster.
     #[inline]
     pub fn class_at(&self, x: f64, y: f64) -> Class {
+        match self.cell_index(x, y) {
+            Some(i) => class_of(self.resolve(i, None)),
+            None => Class::OffRoad,
+        }
+    }
+
+    /// The class at world (x, y) for a car at height `z` (m): on a cell with
+    /// several levels, the surface nearest to `z`, off road if none is within
+    /// [`super::LEVEL_GAP_M`].
+    #[inline]
+    pub fn class_at_height(&self, x: f64, y: f64, z: f64) -> Class {
+        match self.cell_index(x, y) {
+            Some(i) => class_of(self.resolve(i, Some(z))),
+            None => Class::OffRoad,
+        }
+    }
+
+    /// The class byte of cell `i` for a car at height `z` (`None`: from above).
+    #[inline]
+    pub fn resolve(&self, i: usize, z: Option<f64>) -> u8 {
+        let b = self.cells[i];
+        if b != LAYERED {
+            return b;
+        }
+        let k = self
+            .levels
+            .binary_search_by_key(&(i as u32), |c| c.index)
+            .expect("a layered cell is listed");
+        match z {
+            Some(z) => self.levels[k].class_near(z),
+            None => self.levels[k].top(),
+        }
+    }
+
+    #[inline]
+    fn cell_index(&self, x: f64, y: f64) -> Option<usize> {
         let u = (x - self.x0) / RASTER_M_PER_CELL;
         let v = (y - self.y0) / RASTER_M_PER_CELL;
         // Range test first, so truncation toward zero is the floor (and NaN fails it).
         if !(u >= 0.0 && v >= 0.0 && u < self.width as f64 && v < self.height as f64) {
-            return Class::OffRoad;
+            return None;
         }
-        class_of(self.cells[v as usize * self.width + u as usize])
+        Some(v as usize * self.width + u as usize)
     }
 
     fn cell_centre(&self, u: usize, v: usize) -> [f64; 2] {
@@ -140,17 +203,18 @@ impl Raster {
         a.min(b)..b
     }
 
-    fn fill_lane(&mut self, l: &MapLane, class: Class) {
+    fn fill_lane(&mut self, lv: &mut LevelBuilder, l: &MapLane, class: Class) {
         let left = edge_points(l, 1.0);
         let right = edge_points(l, -1.0);
         for i in 0..l.points.len().saturating_sub(1) {
+            let z = quad_height(l, i);
             // Two triangles per quad: robust where a tight inner edge folds.
-            self.fill_triangle([left[i], left[i + 1], right[i + 1]], class);
-            self.fill_triangle([left[i], right[i + 1], right[i]], class);
+            self.fill_triangle(lv, [left[i], left[i + 1], right[i + 1]], z, class);
+            self.fill_triangle(lv, [left[i], right[i + 1], right[i]], z, class);
         }
     }
 
-    fn fill_triangle(&mut self, t: [[f64; 2]; 3], class: Class) {
+    fn fill_triangle(&mut self, lv: &mut LevelBuilder, t: [[f64; 2]; 3], z: f32, class: Class) {
         let area = cross(t[0], t[1], t[2]);
         if area.abs() < 1e-12 {
             return;
@@ -172,14 +236,22 @@ impl Raster {
                     a <= 0.0 && b <= 0.0 && d <= 0.0
                 };
                 if inside {
-                    self.cells[v * self.width + u] = class as u8;
+                    lv.paint(&mut self.cells, v * self.width + u, class as u8, z);
                 }
             }
         }
     }
 
     /// Paints every cell whose centre is within `half` of segment a-b.
-    fn stroke(&mut self, a: [f64; 2], b: [f64; 2], half: f64, class: Class) {
+    fn stroke(
+        &mut self,
+        lv: &mut LevelBuilder,
+        a: [f64; 2],
+        b: [f64; 2],
+        z: f32,
+        half: f64,
+        class: Class,
+    ) {
         let us = self.span(
             a[0].min(b[0]) - half,
             a[0].max(b[0]) + half,
@@ -196,7 +268,7 @@ impl Raster {
             for u in us.clone() {
                 let c = self.cell_centre(u, v);
                 if seg_dist2(a, b, c) <= half * half {
-                    self.cells[v * self.width + u] = class as u8;
+                    lv.paint(&mut self.cells, v * self.width + u, class as u8, z);
                 }
             }
         }
@@ -211,6 +283,18 @@ pub(crate) fn class_of(b: u8) -> Class {
         3 => Class::Marking,
         _ => Class::OffRoad,
     }
+}
+
+/// Height of the lane's quad from point `i` to `i + 1` (m).
+fn quad_height(l: &MapLane, i: usize) -> f32 {
+    let z = |k: usize| {
+        l.heights
+            .get(k)
+            .or(l.heights.last())
+            .copied()
+            .unwrap_or(0.0)
+    };
+    (0.5 * (z(i) + z(i + 1))) as f32
 }
 
 /// The lane's left (`side` = 1) or right (-1) edge, travel direction.

@@ -14,8 +14,9 @@ pub struct Args {
     /// A route name (A, B1..B4, C..L) or `all`.
     #[arg(long, default_value = "all")]
     pub route: String,
-    /// The map: `default`, `town01`, `town02`, `town07` (from $REINS_SHARED/maps, default
-    /// ../shared/maps) or a path to a .xodr.
+    /// The map: `default`, a feature map (`overpass`, `widening`, `roundabout`, `parking`),
+    /// `town01`, `town02`, `town07` (from $REINS_SHARED/maps, default ../shared/maps) or a
+    /// path to a .xodr.
     #[arg(long, default_value = "default")]
     pub map: String,
     /// A routes TOML for the map (default: the one shipped in fixtures/routes/<map>.toml).

@@ -16,8 +16,9 @@ use anyhow::Context;
 pub struct Args {
     /// The policy file (.rpol).
     pub policy: PathBuf,
-    /// The map: `default`, `town01`, `town02`, `town07` (from $REINS_SHARED/maps, default
-    /// ../shared/maps) or a path to a .xodr.
+    /// The map: `default`, a feature map (`overpass`, `widening`, `roundabout`, `parking`),
+    /// `town01`, `town02`, `town07` (from $REINS_SHARED/maps, default ../shared/maps) or a
+    /// path to a .xodr.
     #[arg(long, default_value = "default")]
     pub map: String,
     /// A routes TOML for the map (default: fixtures/routes/<map>.toml).

@@ -8,8 +8,9 @@ use std::process::ExitCode;
 /// start, a ring at each goal and the route's name by its start. Writes a PNG.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The map: `default`, `town01`, `town02`, `town07` (from $REINS_SHARED/maps, default
-    /// ../shared/maps) or a path to a .xodr.
+    /// The map: `default`, a feature map (`overpass`, `widening`, `roundabout`, `parking`),
+    /// `town01`, `town02`, `town07` (from $REINS_SHARED/maps, default ../shared/maps) or a
+    /// path to a .xodr.
     #[arg(long, default_value = "default")]
     pub map: String,
     /// A routes TOML for the map (default: the one shipped in fixtures/routes/<map>.toml).
