@@ -10,7 +10,8 @@
 //! [`RandomRouteConfig::min_m`, `max_m`] falls, with the goal at least
 //! [`AFTER_JUNCTION_M`] past the last junction and at least
 //! [`RandomRouteConfig::end_m`] before the road's end (never inside a
-//! junction). Only drivable lanes are driven (the map keeps only successor
+//! junction). Only drivable lanes are driven, never where one is narrower
+//! than [`MIN_LANE_WIDTH_M`] (the map keeps only successor
 //! links where the lanes meet, [`crate::map::JOIN_M`]). A walk that dead-ends,
 //! would revisit a road or overshoots is dropped and the next one is drawn
 //! from a derived stream of the same seed.
@@ -39,6 +40,11 @@ const MAX_CONNECTORS: usize = 16;
 
 /// A start road has at least this much road past the start (m).
 const MIN_RUN_M: f64 = 5.0;
+
+/// A route never drives a lane narrower than this (m): a lane that widens
+/// from nothing or merges away (CARLA's entry and exit lanes) is only
+/// driven where a car fits in it.
+pub const MIN_LANE_WIDTH_M: f64 = 2.5;
 
 /// A junction move: the road lane driven into a junction and the one out.
 pub type Move = (usize, usize);
@@ -92,6 +98,7 @@ pub struct RandomRoutes {
 struct Misses {
     dead_end: u32,
     overshoot: u32,
+    narrow: u32,
     longest_m: f64,
 }
 
@@ -168,8 +175,8 @@ impl RandomRoutes {
             }
         }
         Err(err(format!(
-            "no fitting walk in {} tries ({} dead ends, {} overshot the longest length; longest reached {:.1} m)",
-            c.tries, misses.dead_end, misses.overshoot, misses.longest_m
+            "no fitting walk in {} tries ({} dead ends, {} overshot the longest length, {} through a lane narrower than {MIN_LANE_WIDTH_M} m; longest reached {:.1} m)",
+            c.tries, misses.dead_end, misses.overshoot, misses.narrow, misses.longest_m
         )))
     }
 
@@ -198,9 +205,7 @@ impl RandomRoutes {
                     misses.overshoot += 1;
                     return None;
                 }
-                let route = self.finish(seed, lanes, goal);
-                misses.overshoot += u32::from(route.is_none());
-                return route;
+                return self.finish(seed, lanes, goal, misses);
             }
             let at = *lanes.last().expect("a chain has its first lane");
             let exits: Vec<Exit> = exits(map, at)
@@ -225,7 +230,13 @@ impl RandomRoutes {
     }
 
     /// The route from `start_m` into `lanes` to `goal` metres past the start.
-    fn finish(&self, seed: u64, lanes: Vec<usize>, goal: f64) -> Option<Route> {
+    fn finish(
+        &self,
+        seed: u64,
+        lanes: Vec<usize>,
+        goal: f64,
+        misses: &mut Misses,
+    ) -> Option<Route> {
         let c = &self.cfg;
         let full = RoutePath::from_lanes(&self.map, &lanes);
         let room = full.length() - c.end_m - c.start_m;
@@ -240,6 +251,7 @@ impl RandomRoutes {
             let want = last.s_out + AFTER_JUNCTION_M;
             if want > len {
                 if want > c.max_m {
+                    misses.overshoot += 1;
                     return None;
                 }
                 len = want;
@@ -250,6 +262,11 @@ impl RandomRoutes {
         let in_range = path.length() >= c.min_m - 1e-6 && path.length() <= c.max_m + 1e-6;
         let clear_start = passes.first().is_none_or(|p| p.s_in > 0.0);
         if len > room + 1e-6 || !in_range || !clear_start {
+            misses.overshoot += 1;
+            return None;
+        }
+        if path.min_width() < MIN_LANE_WIDTH_M {
+            misses.narrow += 1;
             return None;
         }
         let turns = passes.iter().filter(|j| j.turn != Turn::Straight).count();

@@ -136,6 +136,11 @@ impl RoutePath {
         lerp2(self.points[i], self.points[i + 1], self.local_t(i, s))
     }
 
+    /// The narrowest the lane gets anywhere on the path (m).
+    pub fn min_width(&self) -> f64 {
+        self.widths.iter().copied().fold(f64::INFINITY, f64::min)
+    }
+
     /// Height of the road (m) at arc length `s` (clamped): where a car on
     /// the route is, for the levels of an overpass.
     pub fn height_at(&self, s: f64) -> f64 {

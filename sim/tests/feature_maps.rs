@@ -237,3 +237,27 @@ fn the_roundabout_routes_pass_their_junctions_as_drawn() {
         assert_eq!(r.junctions().len(), passes, "{name}");
     }
 }
+
+/// Seed 270 on the widening map once started in the added lane where it was
+/// 0.15 m wide and collided at once; no random route drives a lane where a
+/// car does not fit.
+#[test]
+fn random_routes_never_drive_a_lane_narrower_than_a_car() {
+    use sim::random_route::MIN_LANE_WIDTH_M;
+    let map = load("widening");
+    let picker = RandomRoutes::new(map.clone(), RandomRouteConfig::default());
+    let mut env = common::env(&map);
+    let r = picker.route(270).expect("seed 270");
+    assert_eq!(
+        sim::driver::drive(&mut env, &r, 270).termination,
+        Termination::GoalReached
+    );
+    for seed in 0..300 {
+        let r = picker.route(seed).expect("a route");
+        assert!(
+            r.path.min_width() >= MIN_LANE_WIDTH_M,
+            "seed {seed}: {:.2} m",
+            r.path.min_width()
+        );
+    }
+}
