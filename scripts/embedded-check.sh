@@ -8,10 +8,13 @@
 #
 # Policy: fixtures/golden/tiny-rel-0.5.rpol (int16 activations) once it exists, else the
 # test-graph policy fixtures/embedded/testgraph-rel-0.5.rpol (REINS_POLICY_FILE overrides
-# both), then the int8-activation golden tiny-rel-0.5-int8.rpol. It then also runs
-# paper-sized random-weight policies (runtime::testgraph's paper_like, ~3.9 M MACs, int8 and
-# int16 activations) to measure the instruction count of the paper architecture;
-# EMBEDDED_PAPER=0 skips those (saves two firmware links, ~30 s each).
+# both), then the int8-activation golden tiny-rel-0.5-int8.rpol. It then also runs the
+# paper preset as the exporter writes it (fixtures/embedded/paper-rel-0.5.rpol, int16
+# activations, and paper-rel-0.5-int8.rpol; random weights, 3.58 M MACs a step, regenerated
+# with the golden files) to measure what a user deploys; EMBEDDED_PAPER=0 skips those (saves
+# two firmware links, ~30 s each). For every policy it prints the instructions of the first
+# step per op kind (stem, pointwise, depthwise, FC, Conv1D, tables, ...) with their MACs
+# per instruction; the rest of a step (input quantisation, masks, argmax) is "outside ops".
 #
 # Where the target or QEMU cannot be installed it says so LOUDLY and exits 0.
 set -euo pipefail
@@ -50,10 +53,29 @@ ELF=$ROOT/runtime/firmware/target/thumbv7em-none-eabihf/release/reins-firmware
 
 # Host side first (it also writes the paper-sized policy when asked).
 echo "== embedded: host build"
-cargo build -q -p runtime --example embedded_host --example write_testgraph
+cargo build -q -p runtime --example embedded_host
 HOST_BIN=$ROOT/target/debug/examples/embedded_host
 [ -n "${CARGO_TARGET_DIR:-}" ] && HOST_BIN=$CARGO_TARGET_DIR/debug/examples/embedded_host
-WRITE_BIN=$(dirname "$HOST_BIN")/write_testgraph
+
+# breakdown OPS DEVICE: instructions of step 0 per op kind, from the host's op list
+# (`op INDEX KIND MACS`) and the firmware's `# op INDEX instructions N` lines.
+breakdown() {
+  awk '
+    NR == FNR { kind[$2] = $3; macs[$2] = $4; next }
+    /^# op / { k = kind[$3]; if (!(k in ins)) order[++n] = k; ins[k] += $5; m[k] += macs[$3]; tot += $5; mt += macs[$3] }
+    /^# step 0 instructions / { step = $5 }
+    END {
+      if (tot == 0) exit
+      printf "instructions of step 0 by op kind:\n"
+      printf "  %-16s %12s %7s %10s %9s\n", "kind", "instructions", "share", "MACs", "MAC/instr"
+      for (i = 1; i <= n; i++) {
+        k = order[i]
+        printf "  %-16s %12d %6.1f%% %10d %9.3f\n", k, ins[k], 100 * ins[k] / step, m[k], (ins[k] > 0 ? m[k] / ins[k] : 0)
+      }
+      printf "  %-16s %12d %6.1f%%\n", "outside ops", step - tot, 100 * (step - tot) / step
+      printf "  %-16s %12d %6.1f%% %10d %9.3f\n", "step", step, 100, mt, mt / step
+    }' "$1" "$2"
+}
 
 # check NAME POLICY: build the firmware with POLICY, run it under QEMU and on the host, diff.
 check() {
@@ -84,6 +106,8 @@ check() {
   fi
   echo "OK: $steps decisions identical on the Cortex-M4 (QEMU) and the host"
   grep '^# ' "$dev" | grep -v '^# op \|^# step ' || true
+  "$HOST_BIN" --ops "$policy" >"$WORK/$name.ops.txt"
+  breakdown "$WORK/$name.ops.txt" "$dev"
   if [ -n "$SIZE_TOOL" ]; then
     # Flash = code + constants (.text, .rodata, .vector_table) + .data's initial values;
     # RAM = .data + .bss + .uninit (the 64 KiB arena buffer is .bss); the stack comes on top
@@ -110,9 +134,7 @@ if [ -z "${REINS_POLICY_FILE:-}" ] && [ -f "$ROOT/fixtures/golden/tiny-rel-0.5-i
 fi
 
 if [ "${EMBEDDED_PAPER:-1}" = 1 ]; then
-  "$WRITE_BIN" paper rel-0.5 "$WORK/paper.rpol" 1
-  check paper "$WORK/paper.rpol"
-  "$WRITE_BIN" paper16 rel-0.5 "$WORK/paper16.rpol" 1
-  check paper-int16 "$WORK/paper16.rpol"
+  check paper-int8 "$ROOT/fixtures/embedded/paper-rel-0.5-int8.rpol"
+  check paper-int16 "$ROOT/fixtures/embedded/paper-rel-0.5.rpol"
 fi
 echo "== embedded check passed"

@@ -1,6 +1,7 @@
-//! `Policy::step` on the paper-sized random-weight graph (runtime::testgraph::paper_like) and
-//! the tiny one: `cargo bench -p runtime --bench step`. For the p50/p99/max distribution
-//! `reins bench --json` reports, see trainer's `cli/bench_runtime.rs`.
+//! `Policy::step` on the paper preset as the exporter writes it
+//! (`fixtures/embedded/paper-rel-0.5*.rpol`, random weights, int8 and int16 activations) and
+//! on the tiny test graph: `cargo bench -p runtime --bench step`. For the p50/p99/max
+//! distribution `reins bench --json` reports, see trainer's `cli/bench_runtime.rs`.
 #[path = "../src/testgraph.rs"]
 #[allow(dead_code, unused_imports)]
 mod testgraph;
@@ -12,8 +13,12 @@ use runtime::{Kernels, Policy, FRAME_BYTES};
 fn step(c: &mut Criterion) {
     for (name, file) in [
         (
-            "step paper_like",
-            testgraph::paper_like(ActionConfig::Rel05, 1),
+            "step paper int8",
+            include_bytes!("../../fixtures/embedded/paper-rel-0.5-int8.rpol").to_vec(),
+        ),
+        (
+            "step paper int16",
+            include_bytes!("../../fixtures/embedded/paper-rel-0.5.rpol").to_vec(),
         ),
         ("step tiny", testgraph::tiny(ActionConfig::Rel05, 1)),
     ] {

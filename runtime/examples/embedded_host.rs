@@ -3,6 +3,10 @@
 //!
 //! `cargo run -p runtime --example embedded_host -- POLICY.rpol INPUTS.bin`
 //!
+//! With `--ops POLICY.rpol` it lists the file's ops instead, one line each: `op INDEX KIND
+//! MACS` (the kinds of `model_format::op_name`, the stem being the one `Conv2d`), which the
+//! embedded check joins with the firmware's instructions per op.
+//!
 //! INPUTS.bin is a sequence of records, one per step: a 64x64x3 u8 frame (12288 bytes),
 //! then the five scalars as f32 little-endian (20 bytes). See fixtures/embedded/README.md.
 use std::process::ExitCode;
@@ -14,8 +18,13 @@ const RECORD: usize = FRAME_BYTES + 4 * SCALARS;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
+    if let [_, flag, policy] = &args[..] {
+        if flag == "--ops" {
+            return list_ops(policy);
+        }
+    }
     let [_, policy, inputs] = &args[..] else {
-        eprintln!("usage: embedded_host POLICY.rpol INPUTS.bin");
+        eprintln!("usage: embedded_host POLICY.rpol INPUTS.bin | embedded_host --ops POLICY.rpol");
         return ExitCode::from(2);
     };
     let read = |p: &str| std::fs::read(p).map_err(|e| format!("{p}: {e}"));
@@ -57,6 +66,34 @@ fn main() -> ExitCode {
             *s = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         }
         println!("step {i} {}", p.step(frame, &scalars));
+    }
+    ExitCode::SUCCESS
+}
+
+/// Prints `op INDEX KIND MACS` for every op of the policy file.
+fn list_ops(policy: &str) -> ExitCode {
+    let bytes = match std::fs::read(policy) {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("{policy}: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let file = match model_format::PolicyFile::parse(&bytes) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("{policy}: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let tensors = file.tensors();
+    for (i, op) in file.ops().enumerate() {
+        let macs = model_format::check_op(i as u16, op, tensors).unwrap_or(0);
+        let kind = match model_format::op_name(op) {
+            "Conv2d" => "Stem",
+            k => k,
+        };
+        println!("op {i} {kind} {macs}");
     }
     ExitCode::SUCCESS
 }

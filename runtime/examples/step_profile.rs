@@ -1,18 +1,18 @@
-//! Per-op and per-step host timing of `Policy::step` on the paper-sized random-weight graph
-//! (`runtime::testgraph::paper_like`): median microseconds per op, then the step's p50, p99
-//! and their ratio over STEPS steps (default 2000).
+//! Per-op and per-step host timing of `Policy::step` on the paper preset as the exporter
+//! writes it (`fixtures/embedded/paper-rel-0.5*.rpol`, random weights): median microseconds
+//! per op and per op kind, then the step's p50, p99 and their ratio over STEPS steps
+//! (default 2000).
 //!
 //! `cargo run --release -p runtime --example step_profile [STEPS] [int8|int16|FILE.rpol]`
-//! (int8 activations by default; `int16` the 16x8 graph; or any policy file) (add
+//! (int8 activations by default; `int16` the exporter's default; or any policy file) (add
 //! `RUSTFLAGS="-C target-cpu=native"` for the AVX2 build). Other load on the machine shows up
 //! in p99 first: compare numbers taken at quiet moments.
-#[path = "../src/testgraph.rs"]
-#[allow(dead_code, unused_imports)]
-mod testgraph;
-
-use runtime::actions::ActionConfig;
 use runtime::{Policy, FRAME_BYTES};
 use std::time::Instant;
+
+fn fixture(name: &str) -> String {
+    format!("{}/../fixtures/embedded/{name}", env!("CARGO_MANIFEST_DIR"))
+}
 
 fn main() {
     let steps: usize = std::env::args()
@@ -20,13 +20,23 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(2000)
         .max(1);
-    let file = match std::env::args().nth(2).as_deref() {
-        None | Some("int8") => testgraph::paper_like(ActionConfig::Rel05, 1),
-        Some("int16") => testgraph::paper_like_i16(ActionConfig::Rel05, 1),
-        Some(path) => std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}")),
+    let path = match std::env::args().nth(2).as_deref() {
+        None | Some("int8") => fixture("paper-rel-0.5-int8.rpol"),
+        Some("int16") => fixture("paper-rel-0.5.rpol"),
+        Some(path) => path.to_string(),
     };
-    let mut arena = vec![0u8; Policy::arena_bytes(&file).expect("test graphs validate")];
-    let mut p = Policy::new(&file, &mut arena).expect("test graphs load");
+    let file = std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let arena_bytes = Policy::arena_bytes(&file).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let mut arena = vec![0u8; arena_bytes];
+    let mut p = Policy::new(&file, &mut arena).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let kinds: Vec<&'static str> = p
+        .file()
+        .ops()
+        .map(|op| match model_format::op_name(op) {
+            "Conv2d" => "Stem",
+            k => k,
+        })
+        .collect();
     let frame = [77u8; FRAME_BYTES];
     let scalars = [0.1, 0.5, -0.2, 0.3, 0.05];
     let mut per_op: Vec<Vec<u64>> = vec![Vec::new(); 64];
@@ -44,9 +54,20 @@ fn main() {
         total.push((Instant::now() - t0).as_nanos() as u64);
     }
     let us = |ns: u64| ns as f64 / 1000.0;
+    let mut by_kind: Vec<(&str, u64)> = Vec::new();
     for (i, v) in per_op.iter_mut().enumerate().filter(|(_, v)| !v.is_empty()) {
         v.sort_unstable();
-        print!("op{i} {:.1}  ", us(v[v.len() / 2]));
+        let median = v[v.len() / 2];
+        print!("op{i} {:.1}  ", us(median));
+        let kind = kinds.get(i).copied().unwrap_or("?");
+        match by_kind.iter_mut().find(|(k, _)| *k == kind) {
+            Some((_, t)) => *t += median,
+            None => by_kind.push((kind, median)),
+        }
+    }
+    println!("\n{path}");
+    for (kind, t) in &by_kind {
+        print!("{kind} {:.1} us  ", us(*t));
     }
     total.sort_unstable();
     let (p50, p99) = (total[steps / 2], total[(steps * 99 / 100).min(steps - 1)]);

@@ -19,6 +19,13 @@ pub const GOLDEN_NAME: &str = "tiny-rel-0.5";
 pub const GOLDEN_INT8_NAME: &str = "tiny-rel-0.5-int8";
 /// Weight seed of the golden network.
 pub const GOLDEN_SEED: u64 = 20260101;
+/// File name of the paper-preset policy in `fixtures/embedded/` (random weights, int16
+/// activations): what `reins export --preset paper` writes, measured by the embedded check.
+pub const PAPER_NAME: &str = "paper-rel-0.5";
+/// The same network exported with int8 activations.
+pub const PAPER_INT8_NAME: &str = "paper-rel-0.5-int8";
+/// Weight seed of the paper-preset fixture.
+pub const PAPER_SEED: u64 = 1;
 
 /// Seeded synthetic episodes: blocky frames (road-like bands that drift) and scalars in range.
 pub fn synthetic_episodes(seed: u64, episodes: usize, steps: usize) -> Vec<CalibEpisode> {
@@ -73,6 +80,17 @@ pub fn golden_policy_int8() -> Result<Vec<u8>, ExportError> {
         ActionConfig::Rel05,
         GOLDEN_SEED,
         DType::I8,
+    )
+}
+
+/// The paper-preset fixture's bytes with `activations` (int16: [`PAPER_NAME`], int8:
+/// [`PAPER_INT8_NAME`]).
+pub fn paper_policy(activations: DType) -> Result<Vec<u8>, ExportError> {
+    policy_for_with(
+        &ArchSpec::paper(),
+        ActionConfig::Rel05,
+        PAPER_SEED,
+        activations,
     )
 }
 

@@ -3,6 +3,8 @@
 //! - `tiny-rel-0.5`: seeded random weights of the tiny network, calibrated on seeded synthetic
 //!   frames (`trainer::golden`), int16 activations (the default). No training, no simulator:
 //!   it isolates the export arithmetic. `tiny-rel-0.5-int8`: the same with int8 activations.
+//! - `fixtures/embedded/paper-rel-0.5` (and `-int8`): the paper preset with seeded random
+//!   weights, exported like the golden files; the embedded check measures them.
 //! - `trained-tiny-rel-0.5`: the checkpoint stored in `fixtures/runs/tiny-rel-0.5/` (a short
 //!   `reins train --preset tiny` run), exported through `reins export`'s own path: calibration
 //!   on deterministic simulator rollouts of the float policy, then quantization.
@@ -26,7 +28,12 @@ fn fixtures() -> PathBuf {
 /// Compares `bytes` (and its description) with `fixtures/golden/{name}.*`, or rewrites them
 /// under `REINS_REGENERATE`.
 fn check_golden(name: &str, bytes: &[u8]) {
-    let dir = fixtures().join("golden");
+    check_fixture("golden", name, bytes)
+}
+
+/// [`check_golden`] for `fixtures/{folder}/{name}.*`.
+fn check_fixture(folder: &str, name: &str, bytes: &[u8]) {
+    let dir = fixtures().join(folder);
     let text = trainer::inspect::describe(bytes).expect("golden describes");
     let (bin, txt) = (
         dir.join(format!("{name}.rpol")),
@@ -203,12 +210,15 @@ fn assert_no_accumulator_overflow(f: &model_format::PolicyFile) -> usize {
     narrowed
 }
 
+/// The paper-preset files the embedded check measures (`fixtures/embedded/paper-rel-0.5*.rpol`)
+/// are what the exporter writes today, and meet the size and arena targets.
 #[test]
 fn paper_preset_file_meets_size_and_arena_targets() {
-    use runtime::actions::ActionConfig;
-    let bytes =
-        trainer::golden::policy_for(&trainer::arch::ArchSpec::paper(), ActionConfig::Rel05, 1)
-            .unwrap();
+    use trainer::golden::{paper_policy, PAPER_INT8_NAME, PAPER_NAME};
+    let bytes = paper_policy(model_format::DType::I16).unwrap();
+    check_fixture("embedded", PAPER_NAME, &bytes);
+    let int8 = paper_policy(model_format::DType::I8).unwrap();
+    check_fixture("embedded", PAPER_INT8_NAME, &int8);
     let f = model_format::PolicyFile::parse(&bytes).unwrap();
     eprintln!(
         "paper preset: {} bytes, arena {} bytes, {} MACs/step",

@@ -66,11 +66,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         print_out(&out, a.json);
         return Ok(ExitCode::SUCCESS);
     }
-    let policy = trainer::golden::policy_for(
-        &trainer::arch::ArchSpec::paper(),
-        runtime::actions::ActionConfig::Rel05,
-        1,
-    )?;
+    // The paper preset as the exporter writes it: the bytes of fixtures/embedded/paper-rel-0.5.rpol.
+    let policy = trainer::golden::paper_policy(model_format::DType::I16)?;
     let rb = super::bench_runtime::runtime_bench(&policy, a.runtime_steps)?;
     out.extend(rb.json_fields());
     let (map_name, map) = match sim::maps::load("town07") {

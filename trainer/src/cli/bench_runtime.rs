@@ -4,6 +4,9 @@
 //! single steps with `std::time::Instant` (one thread, the caller's). Frames and scalars
 //! cycle through a few fixed pseudo-random inputs, so the timing covers varied data; the
 //! runtime's cost does not depend on the data, which the spread of the distribution shows.
+//! A second pass with `Policy::step_observed` times every op and sums the medians per op
+//! kind (stem, pointwise, depthwise, FC, Conv1D, tables, ...), the host's counterpart of the
+//! embedded check's instructions per op kind.
 //! [`RuntimeBench::json_fields`] gives the keys `reins bench --json` prints.
 use std::time::Instant;
 
@@ -26,6 +29,8 @@ pub struct RuntimeBench {
     pub macs_per_step: u64,
     /// Timed steps.
     pub steps: usize,
+    /// Median microseconds a step spends in each op kind, in the file's op order.
+    pub op_kind_us: Vec<(&'static str, f64)>,
 }
 
 impl RuntimeBench {
@@ -42,6 +47,9 @@ impl RuntimeBench {
         put("policy_file_bytes", self.policy_file_bytes.into());
         put("runtime_macs_per_step", self.macs_per_step.into());
         put("runtime_steps_timed", self.steps.into());
+        for (kind, us) in &self.op_kind_us {
+            put(&format!("runtime_op_us_{kind}"), (*us).into());
+        }
         m
     }
 }
@@ -94,6 +102,7 @@ pub fn runtime_bench(policy_bytes: &[u8], steps: usize) -> Result<RuntimeBench, 
     }
     us.sort_by(f64::total_cmp);
     let pct = |p: f64| us[((us.len() - 1) as f64 * p).round() as usize];
+    let op_kind_us = op_kinds(&mut policy, &frames, &scalars, steps.min(500));
     Ok(RuntimeBench {
         step_us_p50: pct(0.50),
         step_us_p99: pct(0.99),
@@ -102,5 +111,52 @@ pub fn runtime_bench(policy_bytes: &[u8], steps: usize) -> Result<RuntimeBench, 
         policy_file_bytes: policy_bytes.len(),
         macs_per_step,
         steps,
+        op_kind_us,
     })
+}
+
+/// The kind of every op of the file (`Conv2d` is the stem: the only dense 3x3 conv).
+fn kind_names(policy: &Policy) -> Vec<&'static str> {
+    policy
+        .file()
+        .ops()
+        .map(|op| match model_format::op_name(op) {
+            "Conv2d" => "Stem",
+            k => k,
+        })
+        .collect()
+}
+
+/// Median time per op over `steps` observed steps, summed per op kind (microseconds).
+fn op_kinds(
+    policy: &mut Policy,
+    frames: &[[u8; FRAME_BYTES]],
+    scalars: &[[f32; 5]],
+    steps: usize,
+) -> Vec<(&'static str, f64)> {
+    let kinds = kind_names(policy);
+    let mut per_op: Vec<Vec<f64>> = vec![Vec::with_capacity(steps); kinds.len()];
+    for i in 0..steps.max(1) {
+        let mut last = Instant::now();
+        policy.step_observed(&frames[i % INPUTS], &scalars[i % INPUTS], |op| {
+            let now = Instant::now();
+            if let Some(v) = per_op.get_mut(op) {
+                v.push((now - last).as_secs_f64() * 1e6);
+            }
+            last = now;
+        });
+    }
+    let mut out: Vec<(&'static str, f64)> = Vec::new();
+    for (kind, mut v) in kinds.into_iter().zip(per_op) {
+        if v.is_empty() {
+            continue;
+        }
+        v.sort_by(f64::total_cmp);
+        let median = v[v.len() / 2];
+        match out.iter_mut().find(|(k, _)| *k == kind) {
+            Some((_, t)) => *t += median,
+            None => out.push((kind, median)),
+        }
+    }
+    out
 }
