@@ -66,6 +66,28 @@ fn smlatt(a: u32, b: u32, acc: i32) -> i32 {
     r
 }
 
+/// `acc + a.lo * b.hi` (signed 16-bit halves), wrapping.
+#[inline(always)]
+fn smlabt(a: u32, b: u32, acc: i32) -> i32 {
+    let r: i32;
+    // SAFETY: as `smlad`.
+    unsafe {
+        asm!("smlabt {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack))
+    };
+    r
+}
+
+/// `acc + a.hi * b.lo` (signed 16-bit halves), wrapping.
+#[inline(always)]
+fn smlatb(a: u32, b: u32, acc: i32) -> i32 {
+    let r: i32;
+    // SAFETY: as `smlad`.
+    unsafe {
+        asm!("smlatb {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack))
+    };
+    r
+}
+
 /// Halfword-wise `a - b` (each half wrapping modulo 2^16).
 #[inline(always)]
 fn ssub16(a: u32, b: u32) -> u32 {
@@ -95,6 +117,20 @@ pub fn dw_mac(r: &mut [i32; DW_GROUP], x: &[i8], w: &[i8], zp: i32) {
     r[1] = smlabb(x13, w13, r[1]);
     r[2] = smlatt(x02, w02, r[2]);
     r[3] = smlatt(x13, w13, r[3]);
+}
+
+/// Depthwise step for four channels of int16 activations (zero point 0, as every int16
+/// tensor has): `r[j] += x[j] * w[j]`. Two words of activations give `(x0, x1)` and
+/// `(x2, x3)`, one word of weights `SXTB16`s into `(w0, w2)` and `(w1, w3)`; the four
+/// `SMLAxy` pick the matching halves, so no repacking: 9 instructions for 4 MACs.
+#[inline(always)]
+pub fn dw_mac16(r: &mut [i32; DW_GROUP], x: &[i16], w: &[i8]) {
+    let (x01, x23, ww) = (word_i16(x), word_i16(&x[2..]), word_i8(w));
+    let (w02, w13) = (sxtb16(ww), sxtb16_ror8(ww));
+    r[0] = smlabb(x01, w02, r[0]);
+    r[1] = smlatb(x01, w13, r[1]);
+    r[2] = smlabt(x23, w02, r[2]);
+    r[3] = smlatt(x23, w13, r[3]);
 }
 
 /// Reads two i16 as one word (little-endian: the first in the low half).

@@ -71,6 +71,22 @@ pub fn dw_mac(r: &mut [i32; DW_GROUP], x: &[i8], w: &[i8], zp: i32) {
     }
 }
 
+/// [`dw_mac`] for int16 activations: `r[j] += (x[j] - zp) * w[j]`, wrapping. The Cortex-M4
+/// takes its halfword multiplies when `zp` is 0 (every validated int16 tensor); anything
+/// else, and every other target, runs the loop (which the compiler vectorises).
+#[inline(always)]
+pub fn dw_mac16(r: &mut [i32; DW_GROUP], x: &[i16], w: &[i8], zp: i32) {
+    #[cfg(reins_arm_dsp)]
+    if zp == 0 {
+        imp::dw_mac16(r, x, w);
+        return;
+    }
+    let (x, w) = (&x[..DW_GROUP], &w[..DW_GROUP]);
+    for j in 0..DW_GROUP {
+        r[j] = r[j].wrapping_add((x[j] as i32).wrapping_sub(zp).wrapping_mul(w[j] as i32));
+    }
+}
+
 /// Offset of the second vector in a pair buffer (see [`dot2x2`]).
 pub const PAIR_OFFSET: usize = 1024;
 

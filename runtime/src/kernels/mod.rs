@@ -107,10 +107,7 @@ impl Act for i16 {
     }
     #[inline(always)]
     fn dw_mac(r: &mut [i32; dot::DW_GROUP], x: &[i16], w: &[i8], zp: i32) {
-        let (x, w) = (&x[..dot::DW_GROUP], &w[..dot::DW_GROUP]);
-        for j in 0..dot::DW_GROUP {
-            r[j] = r[j].wrapping_add((x[j] as i32).wrapping_sub(zp).wrapping_mul(w[j] as i32));
-        }
+        dot::dw_mac16(r, x, w, zp)
     }
     #[inline(always)]
     fn as_i8(_: &[i16]) -> Option<&[i8]> {
