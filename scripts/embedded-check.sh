@@ -15,6 +15,9 @@
 # two firmware links, ~30 s each). For every policy it prints the instructions of the first
 # step per op kind (stem, pointwise, depthwise, FC, Conv1D, tables, ...) with their MACs
 # per instruction; the rest of a step (input quantisation, masks, argmax) is "outside ops".
+# The paper policies run over 100 seeded random inputs and the adversarial ones (all-0 and
+# all-255 frames, NaN/inf scalars, both steering extremes), and the check fails unless every
+# step after the first costs the same (see same_cost below); the first is reported apart.
 #
 # Where the target or QEMU cannot be installed it says so LOUDLY and exits 0.
 set -euo pipefail
@@ -77,12 +80,14 @@ breakdown() {
     }' "$1" "$2"
 }
 
-# check NAME POLICY: build the firmware with POLICY, run it under QEMU and on the host, diff.
+# check NAME POLICY [INPUTS]: build the firmware with POLICY (and INPUTS, default the
+# fixture), run it under QEMU and on the host, diff.
 check() {
-  local name=$1 policy=$2
+  local name=$1 policy=$2 inputs=${3:-$INPUTS}
   echo "== embedded: $name ($policy)"
   # Its own workspace and target dir (runtime/firmware/target), whatever CARGO_TARGET_DIR says.
-  (cd runtime/firmware && env -u CARGO_TARGET_DIR REINS_POLICY_FILE="$policy" cargo build -q --release --locked)
+  (cd runtime/firmware && env -u CARGO_TARGET_DIR REINS_POLICY_FILE="$policy" REINS_INPUTS_FILE="$inputs" \
+    cargo build -q --release --locked)
   local dev=$WORK/$name.device.txt host=$WORK/$name.host.txt rc=0
   # -icount shift=0: one instruction = 1 ns of virtual time (deterministic, host-independent).
   timeout 120 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -semihosting -nographic \
@@ -92,7 +97,7 @@ check() {
     echo "FAIL: the firmware exited with status $rc under QEMU (124 = timed out)"
     exit 1
   fi
-  "$HOST_BIN" "$policy" "$INPUTS" >"$host"
+  "$HOST_BIN" "$policy" "$inputs" >"$host"
   local steps
   steps=$(grep -c '^step ' "$host" || true)
   if [ "$steps" = 0 ]; then
@@ -117,9 +122,32 @@ check() {
       /^\.data/ { flash += $2; ram += $2 }
       /^\.(bss|uninit)/ { ram += $2 }
       END { printf "firmware size: flash %d bytes (%.1f KiB), static RAM %d bytes (%.1f KiB)\n", flash, flash/1024, ram, ram/1024 }'
+    echo "  (flash holds the policy file, $(stat -c %s "$policy") bytes, and the test inputs, $(stat -c %s "$inputs") bytes)"
   else
     echo "(no size tool found: install llvm or binutils for flash/RAM sizes)"
   fi
+  LAST_DEV=$dev
+}
+
+# same_cost NAME: the steps after the first (which fills the history) of the last check cost
+# the same whatever the input. SysTick counts 40 instructions a tick under QEMU (the
+# resolution, from the calibration line) and every reading is off by up to a tick, so: no op
+# may vary by more than one tick over the inputs (the firmware names any that does), and a
+# whole step, 48 such ops, by no more than four. The first step is reported apart.
+same_cost() {
+  if grep -q '^# op [0-9]* varies' "$LAST_DEV"; then
+    grep '^# op [0-9]* varies' "$LAST_DEV"
+    echo "FAIL: the cost of an op depends on its input ($1)"
+    return 1
+  fi
+  awk -v name="$1" '
+    /^# calibration:/ { res = int(($3 + $6 - 1) / $6) }
+    /^# step [0-9]+ instructions / { if ($3 == 0) first = $5; else { n++; if (n == 1 || $5 < lo) lo = $5; if (n == 1 || $5 > hi) hi = $5 } }
+    END {
+      printf "cost over inputs (%s): first step %d; the other %d steps %d..%d (spread %d = %.4f %%, resolution %d instructions); every op within one tick\n", name, first, n, lo, hi, hi - lo, 100 * (hi - lo) / hi, res
+      if (n < 2 || hi - lo > 4 * res) { print "FAIL: the cost of a step depends on its input (" name ")"; exit 1 }
+      print "OK: the same cost for every input (each op within one counter tick, the step within four)"
+    }' "$LAST_DEV"
 }
 
 POLICY=${REINS_POLICY_FILE:-}
@@ -134,7 +162,11 @@ if [ -z "${REINS_POLICY_FILE:-}" ] && [ -f "$ROOT/fixtures/golden/tiny-rel-0.5-i
 fi
 
 if [ "${EMBEDDED_PAPER:-1}" = 1 ]; then
-  check paper-int8 "$ROOT/fixtures/embedded/paper-rel-0.5-int8.rpol"
-  check paper-int16 "$ROOT/fixtures/embedded/paper-rel-0.5.rpol"
+  # 100 seeded random inputs and the adversarial ones (all 0, all 255, NaN/inf scalars).
+  "$HOST_BIN" --inputs "$WORK/cost-inputs.bin" 100 7
+  check paper-int8 "$ROOT/fixtures/embedded/paper-rel-0.5-int8.rpol" "$WORK/cost-inputs.bin"
+  same_cost paper-int8
+  check paper-int16 "$ROOT/fixtures/embedded/paper-rel-0.5.rpol" "$WORK/cost-inputs.bin"
+  same_cost paper-int16
 fi
 echo "== embedded check passed"

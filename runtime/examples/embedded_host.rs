@@ -3,6 +3,11 @@
 //!
 //! `cargo run -p runtime --example embedded_host -- POLICY.rpol INPUTS.bin`
 //!
+//! With `--inputs OUT.bin N SEED` it writes an input sequence for the cost check: N seeded
+//! random steps (noise frames, scalars anywhere in and beyond their ranges) followed by the
+//! adversarial ones (all-0 and all-255 frames, NaN, ±inf and 1e30 scalars, the steering
+//! state at both ends).
+//!
 //! With `--ops POLICY.rpol` it lists the file's ops instead, one line each: `op INDEX KIND
 //! MACS` (the kinds of `model_format::op_name`, the stem being the one `Conv2d`), which the
 //! embedded check joins with the firmware's instructions per op.
@@ -21,6 +26,21 @@ fn main() -> ExitCode {
     if let [_, flag, policy] = &args[..] {
         if flag == "--ops" {
             return list_ops(policy);
+        }
+    }
+    if let [_, flag, out, n, seed] = &args[..] {
+        if flag == "--inputs" {
+            let (Ok(n), Ok(seed)) = (n.parse::<usize>(), seed.parse::<u64>()) else {
+                eprintln!("--inputs OUT.bin N SEED: N and SEED are integers");
+                return ExitCode::from(2);
+            };
+            return match std::fs::write(out, cost_inputs(n, seed)) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("{out}: {e}");
+                    ExitCode::FAILURE
+                }
+            };
         }
     }
     let [_, policy, inputs] = &args[..] else {
@@ -96,4 +116,42 @@ fn list_ops(policy: &str) -> ExitCode {
         println!("op {i} {kind} {macs}");
     }
     ExitCode::SUCCESS
+}
+
+/// `n` seeded random records, then the adversarial ones (see the module doc).
+fn cost_inputs(n: usize, seed: u64) -> Vec<u8> {
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let mut out = Vec::with_capacity((n + 8) * RECORD);
+    let mut push = |frame: &[u8], scalars: [f32; SCALARS]| {
+        out.extend_from_slice(frame);
+        for s in scalars {
+            out.extend_from_slice(&s.to_le_bytes());
+        }
+    };
+    for _ in 0..n {
+        let frame: Vec<u8> = (0..FRAME_BYTES).map(|_| next() as u8).collect();
+        let mut s = [0f32; SCALARS];
+        for v in &mut s {
+            // -1.5..1.5: in range and past both ends.
+            *v = (next() % 3001) as f32 / 1000.0 - 1.5;
+        }
+        push(&frame, s);
+    }
+    let (zeros, full) = ([0u8; FRAME_BYTES], [255u8; FRAME_BYTES]);
+    push(&zeros, [0.0; SCALARS]);
+    push(&full, [1.0; SCALARS]);
+    push(&zeros, [f32::NAN; SCALARS]);
+    push(
+        &full,
+        [f32::INFINITY, f32::NEG_INFINITY, 1e30, -1e30, f32::NAN],
+    );
+    push(&zeros, [1.0, 1.0, 1.0, 1.0, 1.0]);
+    push(&full, [0.0, 0.0, -1.0, -1.0, -1.0]);
+    out
 }

@@ -1,6 +1,7 @@
 //! Puts memory.x on the linker's path and chooses the policy file to embed: the
 //! REINS_POLICY_FILE environment variable if set, else the golden tiny policy if it exists,
-//! else the test-graph policy of fixtures/embedded/.
+//! else the test-graph policy of fixtures/embedded/; and the input sequence:
+//! REINS_INPUTS_FILE if set, else fixtures/embedded/inputs.bin.
 use std::path::PathBuf;
 
 fn main() {
@@ -24,7 +25,11 @@ fn main() {
         .unwrap_or_else(|e| panic!("{}: {e}", policy.display()));
     println!("cargo:rerun-if-changed={}", policy.display());
     println!("cargo:rustc-env=REINS_POLICY={}", policy.display());
-    let inputs = root.join("fixtures/embedded/inputs.bin");
+    println!("cargo:rerun-if-env-changed=REINS_INPUTS_FILE");
+    let inputs = match std::env::var_os("REINS_INPUTS_FILE") {
+        Some(p) => PathBuf::from(p),
+        None => root.join("fixtures/embedded/inputs.bin"),
+    };
     println!("cargo:rerun-if-changed={}", inputs.display());
     println!(
         "cargo:rustc-env=REINS_INPUTS={}",

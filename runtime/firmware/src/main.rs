@@ -30,7 +30,7 @@ const ARENA_BYTES: usize = 64 * 1024;
 const STACK_PAINT: usize = 96 * 1024;
 const PAINT: u32 = 0xDEAD_BEEF;
 /// Most steps measured (the fixture has fewer).
-const MAX_STEPS: usize = 64;
+const MAX_STEPS: usize = 128;
 /// Iterations of the calibration loop.
 const CAL_ITERS: u32 = 1_000_000;
 
@@ -97,6 +97,10 @@ fn main() -> ! {
     );
 
     let mut counts = [0u64; MAX_STEPS];
+    // Per op, the fewest and most ticks over the steps after the first (the cost check
+    // names the ops whose cost moves with the input).
+    let mut op_lo = [u64::MAX; 64];
+    let mut op_hi = [0u64; 64];
     let mut n = 0;
     for (i, rec) in INPUTS.chunks_exact(RECORD).take(MAX_STEPS).enumerate() {
         let (frame, sc) = rec.split_at(FRAME_BYTES);
@@ -118,6 +122,12 @@ fn main() -> ! {
             last = now;
         });
         let dt = ticks(t, SYST::get_current());
+        if i > 0 {
+            for (k, &t) in per_op.iter().enumerate() {
+                op_lo[k] = op_lo[k].min(t);
+                op_hi[k] = op_hi[k].max(t);
+            }
+        }
         if i == 0 {
             for (op, t) in per_op
                 .iter()
@@ -140,6 +150,18 @@ fn main() -> ! {
         }
     }
     hprintln!("# stack used below main: {} bytes", sp - deepest);
+    if n > 1 {
+        for k in 0..policy.file().header.op_count as usize {
+            if op_hi[k] > op_lo[k] + 1 {
+                hprintln!(
+                    "# op {} varies: {}..{} instructions",
+                    k,
+                    op_lo[k] * cal_instr / cal_ticks,
+                    op_hi[k] * cal_instr / cal_ticks
+                );
+            }
+        }
+    }
     let c = &mut counts[..n];
     for (i, v) in c.iter().enumerate() {
         hprintln!("# step {} instructions {}", i, v);
