@@ -65,7 +65,7 @@ HOST_BIN=$ROOT/target/debug/examples/embedded_host
 breakdown() {
   awk '
     NR == FNR { kind[$2] = $3; macs[$2] = $4; next }
-    /^# op / { k = kind[$3]; if (!(k in ins)) order[++n] = k; ins[k] += $5; m[k] += macs[$3]; tot += $5; mt += macs[$3] }
+    /^# op [0-9]+ instructions / { k = kind[$3]; if (!(k in ins)) order[++n] = k; ins[k] += $5; m[k] += macs[$3]; tot += $5; mt += macs[$3] }
     /^# step 0 instructions / { step = $5 }
     END {
       if (tot == 0) exit
