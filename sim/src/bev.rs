@@ -80,13 +80,13 @@ pub fn pixel_to_world(pos: [f64; 2], yaw: f64, row: usize, col: usize) -> [f64; 
     let half = BEV_SIZE as f64 / 2.0 - 0.5;
     let fwd = (half - row as f64) * BEV_M_PER_PX;
     let right = (col as f64 - half) * BEV_M_PER_PX;
-    let (s, c) = yaw.sin_cos();
+    let (s, c) = crate::math::sin_cos(yaw);
     [pos[0] + fwd * c + right * s, pos[1] + fwd * s - right * c]
 }
 
 /// Pixel (row, col) holding world point `p`, if it is in the frame.
 pub fn world_to_pixel(pos: [f64; 2], yaw: f64, p: [f64; 2]) -> Option<(usize, usize)> {
-    let (s, c) = yaw.sin_cos();
+    let (s, c) = crate::math::sin_cos(yaw);
     pixel_of(pos, s, c, p)
 }
 
@@ -142,7 +142,7 @@ pub fn render_raster(
     const ONE: f64 = 65536.0;
     let scale = ONE / RASTER_M_PER_CELL;
     let p00 = pixel_to_world(pos, yaw, 0, 0);
-    let (s, c) = yaw.sin_cos();
+    let (s, c) = crate::math::sin_cos(yaw);
     let u00 = ((p00[0] - raster.x0) * scale).round() as i64;
     let v00 = ((p00[1] - raster.y0) * scale).round() as i64;
     // One column right = +right vector; one row down = -forward vector.
@@ -218,7 +218,7 @@ pub fn draw_overlays(
     yaw: f64,
     ego: &[usize],
 ) {
-    let (sn, cs) = yaw.sin_cos();
+    let (sn, cs) = crate::math::sin_cos(yaw);
     path.walk_with(hint, s, ROUTE_AHEAD_M, ROUTE_SAMPLE_M, |p, t, width| {
         let half = ((width - 2.0 * ROUTE_EDGE_MARGIN_M).max(ROUTE_MIN_WIDTH_M)) / 2.0;
         // Left normal of the travel direction.

@@ -46,7 +46,7 @@ impl PurePursuit {
         let p = env.vehicle();
         let proj = env.project();
         let lr = f64::from(p.rear_axle_to_centre_m);
-        let (s, c) = v.yaw.sin_cos();
+        let (s, c) = crate::math::sin_cos(v.yaw);
         let rear = [v.position[0] - c * lr, v.position[1] - s * lr];
         let ld = self.lookahead_min_m + self.lookahead_per_mps * v.speed;
         // Rear-axle lookahead: the centre's arc length plus the lookahead less lr.
@@ -56,7 +56,7 @@ impl PurePursuit {
         // Lateral component of the target in the car frame (+ left).
         let lat = -s * dx + c * dy;
         let curvature = 2.0 * lat / (dist * dist);
-        let delta = (curvature * f64::from(p.wheelbase_m)).atan();
+        let delta = crate::math::atan(curvature * f64::from(p.wheelbase_m));
         let steer = (-delta / f64::from(p.steer_limit_rad)).clamp(-1.0, 1.0);
 
         let vt = self.target_kmh / 3.6;

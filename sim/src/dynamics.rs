@@ -6,7 +6,7 @@
 //! frame is OpenDRIVE's (x east, y north, yaw counter-clockwise), so a right
 //! turn decreases yaw.
 
-use nalgebra::{Rotation2, Vector2};
+use nalgebra::{Matrix2, Rotation2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use crate::vehicle::VehicleParams;
@@ -44,7 +44,7 @@ impl VehicleState {
     /// The footprint's corners (front-left, front-right, rear-right, rear-left),
     /// shrunk by `margin` on every side, in the map frame.
     pub fn corners(&self, v: &VehicleParams, margin: f64) -> [[f64; 2]; 4] {
-        let rot = Rotation2::new(self.yaw);
+        let rot = rotation(self.yaw);
         let c = Vector2::new(self.position[0], self.position[1]);
         let hl = f64::from(v.length_m) * 0.5 - margin;
         let hw = f64::from(v.width_m) * 0.5 - margin;
@@ -53,6 +53,13 @@ impl VehicleState {
             [p.x, p.y]
         })
     }
+}
+
+/// `Rotation2::new(angle)` with the sine and cosine from `crate::math` (nalgebra's own calls
+/// the platform's C library, whose last bits differ between platforms).
+fn rotation(angle: f64) -> Rotation2<f64> {
+    let (s, c) = crate::math::sin_cos(angle);
+    Rotation2::from_matrix_unchecked(Matrix2::new(c, -s, s, c))
 }
 
 /// Advances `s` by `dt` seconds under the command (steer in [-1, 1], throttle in [0, 1]).
@@ -85,11 +92,11 @@ pub fn step(s: &mut VehicleState, v: &VehicleParams, steer_cmd: f64, throttle: f
     let delta = -s.steer * f64::from(v.steer_limit_rad); // right steer = negative (clockwise) wheel angle
     let lr = f64::from(v.rear_axle_to_centre_m);
     let wb = f64::from(v.wheelbase_m);
-    let beta = (lr / wb * delta.tan()).atan();
+    let beta = crate::math::atan(lr / wb * crate::math::tan(delta));
     let v_avg = 0.5 * (v0 + v1);
-    let dyaw = v_avg / lr * beta.sin() * dt;
+    let dyaw = v_avg / lr * crate::math::sin(beta) * dt;
     let heading = s.yaw + beta + 0.5 * dyaw;
-    let d = Rotation2::new(heading) * Vector2::new(v_avg * dt, 0.0);
+    let d = rotation(heading) * Vector2::new(v_avg * dt, 0.0);
     s.position = [s.position[0] + d.x, s.position[1] + d.y];
     s.yaw = crate::track::wrap(s.yaw + dyaw);
 }

@@ -305,7 +305,7 @@ impl<'a> RouteLanes<'a> {
             for (j, w) in l.points.windows(2).enumerate() {
                 let (d, t) = seg_dist(p, w[0], w[1]);
                 let half_w = (l.widths[j] + (l.widths[j + 1] - l.widths[j]) * t) / 2.0;
-                let heading = (w[1][1] - w[0][1]).atan2(w[1][0] - w[0][0]);
+                let heading = crate::math::atan2(w[1][1] - w[0][1], w[1][0] - w[0][0]);
                 let aligned = wrap(yaw - heading).abs() <= ALIGNED_DEG.to_radians();
                 if d <= half_w && aligned && best.is_none_or(|(_, b)| d < b) {
                     best = Some((i, d));

@@ -40,6 +40,7 @@
 //!   edge, counted once per crossing, not inside junctions (no markings);
 //! - excessive offset 3 m, overspeed 50 km/h, start noise ±0.5 m / ±0.1 rad
 //!   when enabled ([`EnvConfig`]).
+#![forbid(unsafe_code)]
 
 pub mod bench;
 pub mod bev;
@@ -51,6 +52,7 @@ pub mod junction;
 pub mod junction_outcome;
 pub mod map;
 pub mod maps;
+pub mod math;
 #[cfg(feature = "pictures")]
 pub mod picture;
 #[cfg(feature = "pictures")]

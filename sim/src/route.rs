@@ -315,7 +315,7 @@ pub(crate) fn build(
         start: Pose {
             x: p0[0],
             y: p0[1],
-            yaw: t0[1].atan2(t0[0]),
+            yaw: crate::math::atan2(t0[1], t0[0]),
         },
         goal,
         path,

@@ -153,7 +153,7 @@ impl RoutePath {
     pub fn heading_at(&self, s: f64) -> f64 {
         let i = self.segment_at(s);
         let t = lerp2(self.tangents[i], self.tangents[i + 1], self.local_t(i, s));
-        t[1].atan2(t[0])
+        crate::math::atan2(t[1], t[0])
     }
 
     /// Stretches of one road whose heading changes by more than 45 degrees.
@@ -162,8 +162,8 @@ impl RoutePath {
         let mut start = 0;
         for i in 1..=self.points.len() {
             if i == self.points.len() || self.group[i] != self.group[start] {
-                let h0 = self.tangents[start][1].atan2(self.tangents[start][0]);
-                let h1 = self.tangents[i - 1][1].atan2(self.tangents[i - 1][0]);
+                let h0 = crate::math::atan2(self.tangents[start][1], self.tangents[start][0]);
+                let h1 = crate::math::atan2(self.tangents[i - 1][1], self.tangents[i - 1][0]);
                 if wrap(h1 - h0).abs() > std::f64::consts::FRAC_PI_4 {
                     turns += 1;
                 }
@@ -197,10 +197,10 @@ impl RoutePath {
     /// The largest angle between the heading anywhere on the path and its
     /// heading at the start (rad): small for a straight route, even a long one.
     pub fn max_heading_deviation(&self) -> f64 {
-        let h0 = self.tangents[0][1].atan2(self.tangents[0][0]);
+        let h0 = crate::math::atan2(self.tangents[0][1], self.tangents[0][0]);
         self.tangents
             .iter()
-            .map(|t| wrap(t[1].atan2(t[0]) - h0).abs())
+            .map(|t| wrap(crate::math::atan2(t[1], t[0]) - h0).abs())
             .fold(0.0, f64::max)
     }
 
@@ -285,7 +285,7 @@ impl RoutePath {
         Projection {
             s: self.cum[i] + t * (self.cum[i + 1] - self.cum[i]),
             offset,
-            heading: tan[1].atan2(tan[0]),
+            heading: crate::math::atan2(tan[1], tan[0]),
             width: self.widths[i] + (self.widths[i + 1] - self.widths[i]) * t,
             in_junction: self.junction[i],
             segment: i,

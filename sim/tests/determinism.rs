@@ -7,15 +7,17 @@
 //! dynamics, a reward term, the raster, the BEV layout, the route geometry or
 //! the RNG use. If the change was intended, say so in the commit and update
 //! `PINNED` to the value the failure prints (run
-//! `cargo test -p sim --test determinism -- --nocapture`). A change of
-//! platform libm can also move it (it pins x86-64 Linux).
+//! `cargo test -p sim --test determinism -- --nocapture`). The simulator's
+//! trigonometry is the `libm` crate's (`sim::math`), not the platform's, so the
+//! digest does not depend on the C library, except through the map import: the
+//! `xodr` crate bakes the default map's arcs with the platform's functions.
 mod common;
 
 use std::sync::Arc;
 
 use sim::{Command, Env, EnvConfig, Map, Step, VehicleParams};
 
-const PINNED: u64 = 0x29f2_3532_bbc5_e03e;
+const PINNED: u64 = 0x51e2_7a0a_0281_0467;
 
 struct Fnv(u64);
 impl Fnv {
@@ -57,7 +59,7 @@ fn command(env: &Env, k: u32) -> Command {
     let route = env.route().unwrap();
     let base = sim::driver::PurePursuit::new(route).command(env);
     Command {
-        steer: base.steer + 0.05 * ((k as f32) * 0.07).sin(),
+        steer: base.steer + 0.05 * sim::math::sin(k as f64 * 0.07) as f32,
         throttle: if (k / 40) % 2 == 0 {
             base.throttle
         } else {

@@ -38,8 +38,8 @@ fn along(r: &Route, a: f64, b: f64, drift: f64) -> Vec<Pose> {
             let (p, h) = (r.path.point_at(s), r.path.heading_at(s));
             let lat = drift * i as f64 / n as f64;
             Pose {
-                x: p[0] - h.sin() * lat,
-                y: p[1] + h.cos() * lat,
+                x: p[0] - sim::math::sin(h) * lat,
+                y: p[1] + sim::math::cos(h) * lat,
                 yaw: h,
             }
         })
@@ -209,7 +209,7 @@ fn poses_on(pts: &[[f64; 2]], up_to_m: f64) -> Vec<Pose> {
             out.push(Pose {
                 x: w[0][0] + dx * t,
                 y: w[0][1] + dy * t,
-                yaw: dy.atan2(dx),
+                yaw: sim::math::atan2(dy, dx),
             });
         }
         walked += len;

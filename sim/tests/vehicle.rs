@@ -209,7 +209,7 @@ fn bicycle_turn_radius_matches_geometry() {
     }
     let delta = 0.3 * f64::from(v.steer_limit_rad);
     let lr = f64::from(v.rear_axle_to_centre_m);
-    let r_rear = f64::from(v.wheelbase_m) / delta.tan();
+    let r_rear = f64::from(v.wheelbase_m) / sim::math::tan(delta);
     let r_centre = (r_rear * r_rear + lr * lr).sqrt();
     let r_sim = dist / (s.yaw - yaw0);
     assert!(

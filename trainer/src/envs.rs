@@ -78,12 +78,18 @@ impl Default for ToyLane {
     }
 }
 
+/// The toy lane's sine through the simulator's (platform-independent) maths, like every
+/// observation.
+fn sin(x: f32) -> f32 {
+    sim::math::sin(f64::from(x)) as f32
+}
+
 impl ToyLane {
     fn obs(&self) -> Obs {
         let mut frame = Box::new([0u8; FRAME_LEN]);
         let centre = (32.0 - self.offset * 10.0).round() as i32;
         for y in 0..64usize {
-            let x0 = centre + ((y as f32 - 32.0) * self.heading.sin() * 2.0) as i32;
+            let x0 = centre + ((y as f32 - 32.0) * sin(self.heading) * 2.0) as i32;
             for dx in -6..=6 {
                 let x = x0 + dx;
                 if (0..64).contains(&x) {
@@ -133,7 +139,7 @@ impl DrivingEnv for ToyLane {
         self.steer = steer;
         self.throttle = throttle;
         self.heading += 0.3 * steer + self.drift;
-        self.offset += (0.5 + throttle) * self.heading.sin();
+        self.offset += (0.5 + throttle) * sin(self.heading);
         self.t += 1;
         let mut reward = 1.0 - self.offset.abs().min(2.0) + throttle;
         let done = if self.offset.abs() > 2.0 {

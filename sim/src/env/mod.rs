@@ -85,8 +85,8 @@ impl Env {
             } else {
                 0.0
             };
-            pose.x -= pose.yaw.sin() * lateral;
-            pose.y += pose.yaw.cos() * lateral;
+            pose.x -= crate::math::sin(pose.yaw) * lateral;
+            pose.y += crate::math::cos(pose.yaw) * lateral;
             pose.yaw = wrap(pose.yaw + dyaw);
         }
         let vehicle = VehicleState::at_rest([pose.x, pose.y], pose.yaw);
@@ -155,7 +155,7 @@ impl Env {
             f64::from(self.vehicle.width_m) / 2.0,
         );
         let extent =
-            proj.offset.abs() + hw * heading_err.cos().abs() + hl * heading_err.sin().abs();
+            proj.offset.abs() + hw * crate::math::cos(heading_err).abs() + hl * crate::math::sin(heading_err).abs();
         let crossing = !proj.in_junction && extent > proj.width / 2.0;
         if crossing && !st.crossing {
             st.invasions += 1;
