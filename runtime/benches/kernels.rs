@@ -1,11 +1,13 @@
-//! Kernel throughput, reference vs fast, on the paper network's hottest shapes:
-//! `cargo bench -p runtime --bench kernels` (add `RUSTFLAGS="-C target-cpu=native"` for AVX2).
+//! Kernel throughput, reference vs the fast kernels on every path this CPU has (portable,
+//! SSE2, AVX2 on x86_64), on the paper network's hottest shapes:
+//! `cargo bench -p runtime --bench kernels`.
 #[path = "../src/testgraph.rs"]
 #[allow(dead_code, unused_imports)]
 mod testgraph;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use runtime::kernels::{fast, reference, ChannelQuant, ConvKernel, ConvShape, OutQuant};
+use runtime::kernels::fast::Fast;
+use runtime::kernels::{reference, ChannelQuant, ConvShape, KernelPath, OutQuant};
 use testgraph::Rng;
 
 struct Data {
@@ -118,17 +120,19 @@ fn convs(c: &mut Criterion) {
             s.cout,
         );
         let mut out = vec![0i8; s.out_len()];
-        let kernels: [(&str, ConvKernel<i8, i8>); 2] = if dw {
-            [
-                ("reference", reference::depthwise),
-                ("fast", fast::depthwise),
-            ]
-        } else {
-            [("reference", reference::conv), ("fast", fast::conv)]
-        };
-        for (kname, k) in kernels {
-            g.bench_function(BenchmarkId::from_parameter(kname), |b| {
-                b.iter(|| k(&s, &d.x, &d.w, &d.q(), &OQ, &mut out))
+        g.bench_function(BenchmarkId::from_parameter("reference"), |b| {
+            b.iter(|| match dw {
+                true => reference::depthwise(&s, &d.x, &d.w, &d.q(), &OQ, &mut out),
+                false => reference::conv(&s, &d.x, &d.w, &d.q(), &OQ, &mut out),
+            })
+        });
+        for f in paths() {
+            let id = BenchmarkId::from_parameter(format!("fast {}", f.path()));
+            g.bench_function(id, |b| {
+                b.iter(|| match dw {
+                    true => f.depthwise(&s, &d.x, &d.w, &d.q(), &OQ, &mut out),
+                    false => f.conv(&s, &d.x, &d.w, &d.q(), &OQ, &mut out),
+                })
             });
         }
         g.finish();
@@ -144,10 +148,17 @@ fn fully_connected(c: &mut Criterion) {
     g.bench_function("reference", |b| {
         b.iter(|| reference::fc(n, cout, &d.x, &d.w, &d.q(), &OQ, &mut out))
     });
-    g.bench_function("fast", |b| {
-        b.iter(|| fast::fc(n, cout, &d.x, &d.w, &d.q(), &OQ, &mut out))
-    });
+    for f in paths() {
+        g.bench_function(format!("fast {}", f.path()), |b| {
+            b.iter(|| f.fc(n, cout, &d.x, &d.w, &d.q(), &OQ, &mut out))
+        });
+    }
     g.finish();
+}
+
+/// The fast kernels of every path this CPU has.
+fn paths() -> Vec<Fast> {
+    KernelPath::ALL.into_iter().filter_map(Fast::new).collect()
 }
 
 criterion_group!(benches, convs, fully_connected);

@@ -1,6 +1,7 @@
 //! `Policy::step` on the paper preset as the exporter writes it
 //! (`fixtures/embedded/paper-rel-0.5*.rpol`, random weights, int8 and int16 activations) and
-//! on the tiny test graph: `cargo bench -p runtime --bench step`. For the p50/p99/max
+//! on the tiny test graph, with the fast kernels on every path this CPU has and the
+//! reference ones: `cargo bench -p runtime --bench step`. For the p50/p99/max
 //! distribution `reins bench --json` reports, see trainer's `cli/bench_runtime.rs`.
 #[path = "../src/testgraph.rs"]
 #[allow(dead_code, unused_imports)]
@@ -8,7 +9,7 @@ mod testgraph;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use runtime::actions::ActionConfig;
-use runtime::{Kernels, Policy, FRAME_BYTES};
+use runtime::{KernelPath, Kernels, Policy, FRAME_BYTES};
 
 fn step(c: &mut Criterion) {
     for (name, file) in [
@@ -29,7 +30,14 @@ fn step(c: &mut Criterion) {
         g.throughput(Throughput::Elements(macs));
         let frame = [77u8; FRAME_BYTES];
         let scalars = [0.1, 0.5, -0.2, 0.3, 0.05];
-        g.bench_function("fast", |b| b.iter(|| p.step(&frame, &scalars)));
+        let detected = p.kernel_path();
+        for path in KernelPath::ALL.into_iter().filter(|k| k.is_available()) {
+            p.set_kernel_path(path).expect("an available path");
+            g.bench_function(format!("fast {path}"), |b| {
+                b.iter(|| p.step(&frame, &scalars))
+            });
+        }
+        p.set_kernel_path(detected).expect("the detected path");
         p.set_kernels(Kernels::Reference);
         g.sample_size(10);
         g.bench_function("reference", |b| b.iter(|| p.step(&frame, &scalars)));

@@ -1,9 +1,11 @@
-//! Why a policy file could not be loaded. Every refusal happens in `Policy::new`, never in
-//! `step`.
+//! Why a policy file could not be loaded (every such refusal happens in `Policy::new`, never
+//! in `step`), or a kernel path not chosen (`Policy::set_kernel_path`).
 
+use crate::kernels::KernelPath;
 use model_format::FormatError;
 
-/// A policy could not be loaded. Each variant carries the numbers that show why.
+/// A policy could not be loaded, or a kernel path not chosen. Each variant carries the
+/// numbers that show why.
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
@@ -43,5 +45,12 @@ pub enum Error {
         start: u64,
         end: u64,
         arena: u32,
+    },
+    /// The kernel path asked for is not in this build or not supported by this CPU (AVX2 on
+    /// a CPU without it; ARM DSP off ARM). The policy keeps running `running`.
+    #[error("kernel path {} is not available here (running {})", .requested.name(), .running.name())]
+    KernelPathUnavailable {
+        requested: KernelPath,
+        running: KernelPath,
     },
 }

@@ -7,7 +7,8 @@
 //! validated file: ranges come from `get` and an op whose tensors did not resolve is skipped
 //! (unreachable after validation, and still no panic if it were reached).
 
-use crate::kernels::{fast, reference, AddParams, ChannelQuant, ConvShape, OutQuant, Rescale};
+use crate::kernels::fast::Fast;
+use crate::kernels::{reference, AddParams, ChannelQuant, ConvShape, OutQuant, Rescale};
 use model_format::{Clamp, DType, Op, Tensor, Weights};
 
 /// Which kernel implementation runs the weighted ops.
@@ -15,7 +16,8 @@ use model_format::{Clamp, DType, Op, Tensor, Weights};
 pub enum Kernels {
     /// The plain scalar kernels that define the bits.
     Reference,
-    /// The optimised kernels (the default; same bits).
+    /// The optimised kernels (the default; same bits), on the policy's
+    /// [`crate::KernelPath`].
     Fast,
 }
 
@@ -188,8 +190,9 @@ fn conv2d_shape(i: &Tensor, o: &Tensor, kernel: u8, stride: u8, pad: u8) -> Conv
     }
 }
 
-/// Runs `op`. Returns false when its tensors did not resolve (never for a validated file).
-pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels) -> bool {
+/// Runs `op` with the `fast` kernels, or the reference ones for `None`. Returns false when
+/// its tensors did not resolve (never for a validated file).
+pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], fast: Option<Fast>) -> bool {
     let io = model_format::op_io(op);
     let Some(out_t) = tensors.get(io.output as usize) else {
         return false;
@@ -212,7 +215,6 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
     let i = &in_t[0];
     let o = out_t;
     let out = sp.out;
-    let fast = k == Kernels::Fast;
     let Some(x) = view(ins[0], i.dtype) else {
         return false;
     };
@@ -246,10 +248,10 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
             };
             let dw = matches!(op, Op::DepthwiseConv2d { .. });
             each_pair!(x, y, |a, b| match (dw, fast) {
-                (false, true) => fast::conv(&s, a, w, &q, &oq, b),
-                (false, false) => reference::conv(&s, a, w, &q, &oq, b),
-                (true, true) => fast::depthwise(&s, a, w, &q, &oq, b),
-                (true, false) => reference::depthwise(&s, a, w, &q, &oq, b),
+                (false, Some(f)) => f.conv(&s, a, w, &q, &oq, b),
+                (false, None) => reference::conv(&s, a, w, &q, &oq, b),
+                (true, Some(f)) => f.depthwise(&s, a, w, &q, &oq, b),
+                (true, None) => reference::depthwise(&s, a, w, &q, &oq, b),
             });
         }
         Op::FullyConnected {
@@ -259,10 +261,9 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
             let (w, q) = (as_i8(params.weights), channel_quant(params));
             if !act_out {
                 let zp = i.zero_point;
-                each_input!(x, |a| if fast {
-                    fast::fc_i32(n, cout, a, w, &q, zp, out)
-                } else {
-                    reference::fc_i32(n, cout, a, w, &q, zp, out)
+                each_input!(x, |a| match fast {
+                    Some(f) => f.fc_i32(n, cout, a, w, &q, zp, out),
+                    None => reference::fc_i32(n, cout, a, w, &q, zp, out),
                 });
                 return true;
             }
@@ -270,10 +271,9 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
             let Some(y) = view_mut(out, o.dtype) else {
                 return false;
             };
-            each_pair!(x, y, |a, b| if fast {
-                fast::fc(n, cout, a, w, &q, &oq, b)
-            } else {
-                reference::fc(n, cout, a, w, &q, &oq, b)
+            each_pair!(x, y, |a, b| match fast {
+                Some(f) => f.fc(n, cout, a, w, &q, &oq, b),
+                None => reference::fc(n, cout, a, w, &q, &oq, b),
             });
         }
         Op::Conv1d {
@@ -305,10 +305,9 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
             let Some(y) = view_mut(out, o.dtype) else {
                 return false;
             };
-            each_pair!(x, y, |a, b| if fast {
-                fast::conv(&s, a, w, &q, &oq, b)
-            } else {
-                reference::conv(&s, a, w, &q, &oq, b)
+            each_pair!(x, y, |a, b| match fast {
+                Some(f) => f.conv(&s, a, w, &q, &oq, b),
+                None => reference::conv(&s, a, w, &q, &oq, b),
             });
         }
         Op::Add {
@@ -337,11 +336,13 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
                 max: act.max as i32,
             };
             // Validated: a, b and the output share one type.
-            match (x, view(ins[1], in_t[1].dtype), view_mut(out, o.dtype)) {
-                (In::I8(a), Some(In::I8(b)), Some(Out::I8(y))) if fast => fast::add(&p, a, b, y),
-                (In::I8(a), Some(In::I8(b)), Some(Out::I8(y))) => reference::add(&p, a, b, y),
-                (In::I16(a), Some(In::I16(b)), Some(Out::I16(y))) if fast => fast::add(&p, a, b, y),
-                (In::I16(a), Some(In::I16(b)), Some(Out::I16(y))) => reference::add(&p, a, b, y),
+            match (x, view(ins[1], in_t[1].dtype), view_mut(out, o.dtype), fast) {
+                (In::I8(a), Some(In::I8(b)), Some(Out::I8(y)), Some(f)) => f.add(&p, a, b, y),
+                (In::I8(a), Some(In::I8(b)), Some(Out::I8(y)), None) => reference::add(&p, a, b, y),
+                (In::I16(a), Some(In::I16(b)), Some(Out::I16(y)), Some(f)) => f.add(&p, a, b, y),
+                (In::I16(a), Some(In::I16(b)), Some(Out::I16(y)), None) => {
+                    reference::add(&p, a, b, y)
+                }
                 _ => return false,
             }
         }
@@ -398,13 +399,19 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels)
                 let Ok(table) = <&[u8; 256]>::try_from(table) else {
                     return false;
                 };
-                reference::lut(table, a, b);
+                match fast {
+                    Some(f) => f.lut(table, a, b),
+                    None => reference::lut(table, a, b),
+                }
             }
             (In::I16(a), Some(Out::I16(b))) => {
                 if table.len() != model_format::LUT16_BYTES {
                     return false;
                 }
-                reference::lut16(table, a, b);
+                match fast {
+                    Some(f) => f.lut16(table, a, b),
+                    None => reference::lut16(table, a, b),
+                }
             }
             _ => return false,
         },

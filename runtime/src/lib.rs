@@ -11,12 +11,20 @@
 //! - [`actions`]: the nine action spaces of SPEC §1 and their masks, shared with the trainer.
 //! - [`kernels`]: the int8 and int16-activation kernels (TFLite's int8 and 16x8 schemes with
 //!   gemmlowp's rounding, [`quant`]):
-//!   plain `reference` ones that define the bits and `fast` ones that reproduce them.
+//!   plain `reference` ones that define the bits and `fast` ones that reproduce them, on
+//!   the [`kernels::KernelPath`] the CPU has (AVX2 detected at run time with the `std`
+//!   feature; chosen at compile time without it).
 //! - [`Error`]: every way loading can fail; stepping cannot fail.
 //!
 //! Guarantees: no allocation, no panic for any file that validated and any input, and no
 //! loop bound that depends on the data, so a step costs the same every time.
 #![no_std]
+// Every unsafe block says why it is sound; unsafe functions' bodies need blocks of their own.
+#![deny(clippy::undocumented_unsafe_blocks, unsafe_op_in_unsafe_fn)]
+
+// Only run-time CPU feature detection (`is_x86_feature_detected!`) uses it.
+#[cfg(feature = "std")]
+extern crate std;
 
 // int16 tensors live in the arena in native byte order, which the policy file's
 // little-endian blobs (and the bit-identity between x86 and the Cortex-M4) assume.
@@ -39,4 +47,5 @@ pub mod testgraph;
 pub use decision::Decision;
 pub use error::Error;
 pub use exec::Kernels;
+pub use kernels::KernelPath;
 pub use policy::{Policy, FRAME_BYTES, FRAME_SHAPE, SCALARS};

@@ -4,6 +4,8 @@ use crate::actions::{ActionConfig, MaskRules, SteerState, MAX_ACTIONS};
 use crate::decision::Decision;
 use crate::error::Error;
 use crate::exec::{self, range, Kernels};
+use crate::kernels::fast::Fast;
+use crate::kernels::KernelPath;
 use crate::quant::quantize_f32_to;
 use model_format::{DType, PolicyFile, Tensor, TensorId};
 
@@ -32,6 +34,8 @@ pub struct Policy<'a> {
     /// The next step is the first of an episode: fill the whole history.
     fresh: bool,
     kernels: Kernels,
+    /// The fast kernels' path: [`Fast::detect`] at construction.
+    fast: Fast,
     /// Byte ranges of the io tensors, checked against the arena in `new`.
     frame: (usize, usize),
     latent: (usize, usize),
@@ -108,6 +112,7 @@ impl<'a> Policy<'a> {
             standstill_rule: o.features & model_format::obs_features::STANDSTILL_THROTTLE != 0,
             fresh: true,
             kernels: Kernels::Fast,
+            fast: Fast::detect(),
             frame,
             latent,
             history,
@@ -164,6 +169,24 @@ impl<'a> Policy<'a> {
     /// bits, the reference ones are there to show it).
     pub fn set_kernels(&mut self, k: Kernels) {
         self.kernels = k;
+    }
+
+    /// The path the fast kernels run: the fastest this CPU has, chosen in `new` (AVX2
+    /// detected at run time with the `std` feature; at compile time without it), unless
+    /// [`Policy::set_kernel_path`] chose another. [`Kernels::Reference`] runs no path.
+    pub fn kernel_path(&self) -> KernelPath {
+        self.fast.path()
+    }
+
+    /// Runs the fast kernels on `path` from the next step on (tests and benches compare the
+    /// paths; every path gives the same bits). A path this build or CPU lacks is refused and
+    /// the current one kept.
+    pub fn set_kernel_path(&mut self, path: KernelPath) -> Result<(), Error> {
+        self.fast = Fast::new(path).ok_or(Error::KernelPathUnavailable {
+            requested: path,
+            running: self.fast.path(),
+        })?;
+        Ok(())
     }
 
     /// One control step: encode `frame`, push its latent into the history, quantize
@@ -229,9 +252,10 @@ impl<'a> Policy<'a> {
 
     fn run_ops(&mut self, from: usize, to: usize, after_op: &mut impl FnMut(usize)) {
         let slots = self.file.op_slots();
+        let fast = (self.kernels == Kernels::Fast).then_some(self.fast);
         for (i, op) in slots.iter().enumerate().take(to).skip(from) {
             if let Some(op) = op {
-                exec::run(op, self.file.tensors(), self.arena, self.kernels);
+                exec::run(op, self.file.tensors(), self.arena, fast);
             }
             after_op(i);
         }

@@ -75,9 +75,10 @@ pub fn quantize_f32(x: f32, scale: f32, zero_point: i32) -> i8 {
 #[inline]
 pub fn quantize_f32_to(x: f32, scale: f32, zero_point: i32, min: i32, max: i32) -> i32 {
     let y = x / scale;
-    if y.is_nan() {
-        return zero_point.clamp(min, max);
-    }
+    // NaN takes no branch of its own: it fails `y >= 0.0` and `(NaN - 0.5) as i32` is 0, so
+    // it reaches the zero point through the same instructions as any input (an early return
+    // made NaN scalars 11 instructions cheaper each on the Cortex-M4, a cost that depended on
+    // the input).
     let r = if y >= 0.0 {
         (y + 0.5) as i32
     } else {

@@ -1,14 +1,14 @@
 //! The optimised kernels give the reference kernels' bits, always: one property-test macro
 //! over random shapes, values and quantization parameters (rounding edges included: extreme
 //! multipliers and shifts, biases near i32::MIN/MAX so sums wrap, every clamp), for int8 and
-//! int16 activations (every input/output type pair the weighted kernels take).
+//! int16 activations (every input/output type pair the weighted kernels take). Every case
+//! runs on each kernel path this CPU has (`support::kernel_paths`, which reports the others
+//! as skipped).
 mod support;
 
 use proptest::prelude::*;
-use runtime::kernels::{
-    fast, reference, Act, AddParams, ChannelQuant, ConvKernel, ConvShape, FcI32Kernel, FcKernel,
-    OutQuant,
-};
+use runtime::kernels::fast::Fast;
+use runtime::kernels::{fast, reference, Act, AddParams, ChannelQuant, ConvShape, OutQuant};
 use support::testgraph::Rng;
 
 /// Per-channel blobs: mostly realistic multipliers and shifts, sometimes the extremes.
@@ -151,8 +151,9 @@ fn conv_case(depthwise: bool, one_d: bool) -> impl Strategy<Value = Conv> {
         )
 }
 
-/// Runs `kernel` on a case's data and returns the output.
-fn run_conv<A: Act, B: Act>(c: &Conv, depthwise: bool, kernel: ConvKernel<A, B>) -> Vec<B> {
+/// Runs the reference kernel (`k` = `None`) or a path's fast one on a case's data and
+/// returns the output.
+fn run_conv<A: Act, B: Act>(c: &Conv, depthwise: bool, k: Option<Fast>) -> Vec<B> {
     let mut rng = Rng(c.seed);
     let s = &c.s;
     let x = acts::<A>(&mut rng, s.in_len());
@@ -172,7 +173,13 @@ fn run_conv<A: Act, B: Act>(c: &Conv, depthwise: bool, kernel: ConvKernel<A, B>)
     let q = Quant::new::<A, B>(&mut rng, s.cout, fan);
     let oq = out_quant_of::<A, B>(&mut rng);
     let mut out = vec![B::default(); s.out_len()];
-    kernel(s, &x, &w, &q.q(), &oq, &mut out);
+    let (q, o) = (q.q(), &mut out);
+    match (depthwise, k) {
+        (false, None) => reference::conv(s, &x, &w, &q, &oq, o),
+        (false, Some(f)) => f.conv(s, &x, &w, &q, &oq, o),
+        (true, None) => reference::depthwise(s, &x, &w, &q, &oq, o),
+        (true, Some(f)) => f.depthwise(s, &x, &w, &q, &oq, o),
+    }
     out
 }
 
@@ -201,17 +208,23 @@ fn fc_data<A: Act, B: Act>(c: &Fc) -> (Vec<A>, Vec<i8>, Quant, OutQuant) {
     (x, w, q, out_quant_of::<A, B>(&mut rng))
 }
 
-fn run_fc<A: Act, B: Act>(c: &Fc, k: FcKernel<A, B>) -> Vec<B> {
+fn run_fc<A: Act, B: Act>(c: &Fc, k: Option<Fast>) -> Vec<B> {
     let (x, w, q, oq) = fc_data::<A, B>(c);
     let mut out = vec![B::default(); c.cout];
-    k(c.n, c.cout, &x, &w, &q.q(), &oq, &mut out);
+    match k {
+        None => reference::fc(c.n, c.cout, &x, &w, &q.q(), &oq, &mut out),
+        Some(f) => f.fc(c.n, c.cout, &x, &w, &q.q(), &oq, &mut out),
+    }
     out
 }
 
-fn run_fc_i32<A: Act>(c: &Fc, k: FcI32Kernel<A>) -> Vec<u8> {
+fn run_fc_i32<A: Act>(c: &Fc, k: Option<Fast>) -> Vec<u8> {
     let (x, w, q, oq) = fc_data::<A, i8>(c);
     let mut out = vec![0u8; 4 * c.cout];
-    k(c.n, c.cout, &x, &w, &q.q(), oq.in_zp, &mut out);
+    match k {
+        None => reference::fc_i32(c.n, c.cout, &x, &w, &q.q(), oq.in_zp, &mut out),
+        Some(f) => f.fc_i32(c.n, c.cout, &x, &w, &q.q(), oq.in_zp, &mut out),
+    }
     out
 }
 
@@ -240,7 +253,7 @@ fn add_mult(rng: &mut Rng, real: f64) -> (i32, i32) {
     }
 }
 
-fn run_add<A: Act>(c: &Add, k: fn(&AddParams, &[A], &[A], &mut [A])) -> Vec<A> {
+fn run_add<A: Act>(c: &Add, k: Option<Fast>) -> Vec<A> {
     let mut rng = Rng(c.seed);
     let (a, b) = (acts::<A>(&mut rng, c.len), acts::<A>(&mut rng, c.len));
     let oq = out_quant_of::<A, A>(&mut rng);
@@ -267,22 +280,31 @@ fn run_add<A: Act>(c: &Add, k: fn(&AddParams, &[A], &[A], &mut [A])) -> Vec<A> {
         max: oq.max,
     };
     let mut out = vec![A::default(); c.len];
-    k(&p, &a, &b, &mut out);
+    match k {
+        None => reference::add(&p, &a, &b, &mut out),
+        Some(f) => f.add(&p, &a, &b, &mut out),
+    }
     out
 }
 
-/// The one macro: for every case of `$strategy`, the fast kernel's output equals the
-/// reference kernel's, bit for bit.
+/// The one macro: for every case of `$strategy`, `$run` with the fast kernels of each path
+/// (`$k = Some(..)`) gives the output it gives with the reference kernels (`$k = None`), bit
+/// for bit.
 macro_rules! same_bits {
-    ($($name:ident: $strategy:expr => |$case:ident| $reference:expr, $fast:expr;)*) => {
+    ($($name:ident: $strategy:expr => |$case:ident, $k:ident| $run:expr;)*) => {
         proptest! {
             #![proptest_config(ProptestConfig::with_cases(160))]
             $(
                 #[test]
                 fn $name($case in $strategy) {
-                    let r = $reference;
-                    let f = $fast;
-                    prop_assert_eq!(r, f);
+                    let reference = {
+                        let $k: Option<Fast> = None;
+                        $run
+                    };
+                    for fast in support::kernel_paths() {
+                        let $k = Some(fast);
+                        prop_assert_eq!(&reference, &$run, "path {}", fast.path());
+                    }
                 }
             )*
         }
@@ -290,21 +312,34 @@ macro_rules! same_bits {
 }
 
 same_bits! {
-    conv2d: conv_case(false, false) => |c| run_conv::<i8, i8>(&c, false, reference::conv), run_conv::<i8, i8>(&c, false, fast::conv);
-    depthwise: conv_case(true, false) => |c| run_conv::<i8, i8>(&c, true, reference::depthwise), run_conv::<i8, i8>(&c, true, fast::depthwise);
-    conv1d: conv_case(false, true) => |c| run_conv::<i8, i8>(&c, false, reference::conv), run_conv::<i8, i8>(&c, false, fast::conv);
-    fc_i8: fc_case() => |c| run_fc::<i8, i8>(&c, reference::fc), run_fc::<i8, i8>(&c, fast::fc);
-    fc_i32: fc_case() => |c| run_fc_i32::<i8>(&c, reference::fc_i32), run_fc_i32::<i8>(&c, fast::fc_i32);
-    add: add_case() => |c| run_add::<i8>(&c, reference::add), run_add::<i8>(&c, fast::add);
+    conv2d: conv_case(false, false) => |c, k| run_conv::<i8, i8>(&c, false, k);
+    depthwise: conv_case(true, false) => |c, k| run_conv::<i8, i8>(&c, true, k);
+    conv1d: conv_case(false, true) => |c, k| run_conv::<i8, i8>(&c, false, k);
+    fc_i8: fc_case() => |c, k| run_fc::<i8, i8>(&c, k);
+    fc_i32: fc_case() => |c, k| run_fc_i32::<i8>(&c, k);
+    add: add_case() => |c, k| run_add::<i8>(&c, k);
     // 16x8: int16 activations, int8 weights; the stem (int8 frame -> int16) and a demotion.
-    conv2d_i16: conv_case(false, false) => |c| run_conv::<i16, i16>(&c, false, reference::conv), run_conv::<i16, i16>(&c, false, fast::conv);
-    conv2d_i8_to_i16: conv_case(false, false) => |c| run_conv::<i8, i16>(&c, false, reference::conv), run_conv::<i8, i16>(&c, false, fast::conv);
-    conv2d_i16_to_i8: conv_case(false, false) => |c| run_conv::<i16, i8>(&c, false, reference::conv), run_conv::<i16, i8>(&c, false, fast::conv);
-    depthwise_i16: conv_case(true, false) => |c| run_conv::<i16, i16>(&c, true, reference::depthwise), run_conv::<i16, i16>(&c, true, fast::depthwise);
-    conv1d_i16: conv_case(false, true) => |c| run_conv::<i16, i16>(&c, false, reference::conv), run_conv::<i16, i16>(&c, false, fast::conv);
-    fc_i16: fc_case() => |c| run_fc::<i16, i16>(&c, reference::fc), run_fc::<i16, i16>(&c, fast::fc);
-    fc_i32_from_i16: fc_case() => |c| run_fc_i32::<i16>(&c, reference::fc_i32), run_fc_i32::<i16>(&c, fast::fc_i32);
-    add_i16: add_case() => |c| run_add::<i16>(&c, reference::add), run_add::<i16>(&c, fast::add);
+    conv2d_i16: conv_case(false, false) => |c, k| run_conv::<i16, i16>(&c, false, k);
+    conv2d_i8_to_i16: conv_case(false, false) => |c, k| run_conv::<i8, i16>(&c, false, k);
+    conv2d_i16_to_i8: conv_case(false, false) => |c, k| run_conv::<i16, i8>(&c, false, k);
+    depthwise_i16: conv_case(true, false) => |c, k| run_conv::<i16, i16>(&c, true, k);
+    conv1d_i16: conv_case(false, true) => |c, k| run_conv::<i16, i16>(&c, false, k);
+    fc_i16: fc_case() => |c, k| run_fc::<i16, i16>(&c, k);
+    fc_i32_from_i16: fc_case() => |c, k| run_fc_i32::<i16>(&c, k);
+    add_i16: add_case() => |c, k| run_add::<i16>(&c, k);
+}
+
+/// The reference's output and each path's fast one agree on `c` (int8 and int16).
+fn assert_conv_paths_match(c: &Conv, dw: bool) {
+    let (r8, r16) = (
+        run_conv::<i8, i8>(c, dw, None),
+        run_conv::<i16, i16>(c, dw, None),
+    );
+    for f in support::kernel_paths() {
+        let what = format!("path {} {:?}", f.path(), c.s);
+        assert_eq!(r8, run_conv::<i8, i8>(c, dw, Some(f)), "int8 {what}");
+        assert_eq!(r16, run_conv::<i16, i16>(c, dw, Some(f)), "int16 {what}");
+    }
 }
 
 /// Wide channels (past the depthwise block of 64) and a pointwise layer with many inputs.
@@ -328,26 +363,7 @@ fn wide_channels_match() {
             pad_h: if dw { 1 } else { 0 },
             pad_w: if dw { 1 } else { 0 },
         };
-        let c = Conv { s, seed };
-        if dw {
-            assert_eq!(
-                run_conv::<i8, i8>(&c, true, reference::depthwise),
-                run_conv::<i8, i8>(&c, true, fast::depthwise)
-            );
-            assert_eq!(
-                run_conv::<i16, i16>(&c, true, reference::depthwise),
-                run_conv::<i16, i16>(&c, true, fast::depthwise)
-            );
-        } else {
-            assert_eq!(
-                run_conv::<i8, i8>(&c, false, reference::conv),
-                run_conv::<i8, i8>(&c, false, fast::conv)
-            );
-            assert_eq!(
-                run_conv::<i16, i16>(&c, false, reference::conv),
-                run_conv::<i16, i16>(&c, false, fast::conv)
-            );
-        }
+        assert_conv_paths_match(&Conv { s, seed }, dw);
     }
     // A 3x3 layer too wide for the x86 transposed-weights path (576 x 40): its pixel pairs
     // go through the pair path (the Cortex-M4's for every windowed layer), an odd last
@@ -366,15 +382,7 @@ fn wide_channels_match() {
         pad_w: 1,
     };
     for seed in 10..14 {
-        let c = Conv { s, seed };
-        assert_eq!(
-            run_conv::<i8, i8>(&c, false, reference::conv),
-            run_conv::<i8, i8>(&c, false, fast::conv)
-        );
-        assert_eq!(
-            run_conv::<i16, i16>(&c, false, reference::conv),
-            run_conv::<i16, i16>(&c, false, fast::conv)
-        );
+        assert_conv_paths_match(&Conv { s, seed }, false);
     }
     // A receptive field larger than the fast kernel's patch takes the reference path.
     let s = ConvShape {
@@ -391,11 +399,7 @@ fn wide_channels_match() {
         pad_w: 0,
     };
     assert!(s.kh * s.kw * s.cin > fast::PATCH);
-    let c = Conv { s, seed: 9 };
-    assert_eq!(
-        run_conv::<i8, i8>(&c, false, reference::conv),
-        run_conv::<i8, i8>(&c, false, fast::conv)
-    );
+    assert_conv_paths_match(&Conv { s, seed: 9 }, false);
 }
 
 /// The int16 table: exact at the samples, linear between them, clamped.

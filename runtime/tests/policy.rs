@@ -1,12 +1,12 @@
-//! `Policy`: loading errors, the history ring, determinism, reference == fast (int8 and
-//! int16 activations), and the property that no input or steering state ever yields a
-//! masked action.
+//! `Policy`: loading errors, the history ring, determinism, reference == fast on every kernel
+//! path this CPU has (int8 and int16 activations), the choice of path, and the property that
+//! no input or steering state ever yields a masked action.
 mod support;
 
 use model_format::{DType, PolicyFile};
 use proptest::prelude::*;
 use runtime::actions::{ActionConfig, SteerState};
-use runtime::{Decision, Error, Kernels, Policy, FRAME_BYTES};
+use runtime::{Decision, Error, KernelPath, Kernels, Policy, FRAME_BYTES};
 use support::testgraph::{self, Rng};
 
 fn frame(seed: u64) -> Box<[u8; FRAME_BYTES]> {
@@ -21,14 +21,30 @@ fn frame(seed: u64) -> Box<[u8; FRAME_BYTES]> {
 const SCALARS: [f32; 5] = [0.2, 0.4, -0.1, 0.3, 0.05];
 
 fn run(file: &[u8], frames: &[u64], k: Kernels) -> Vec<Decision> {
-    run_at(file, frames, k, 0)
+    run_at(file, frames, k, None, 0)
 }
 
-/// [`run`] in an arena starting `skew` bytes into its buffer.
-fn run_at(file: &[u8], frames: &[u64], k: Kernels, skew: usize) -> Vec<Decision> {
+/// [`run`] with the fast kernels forced onto `path`.
+fn run_on(file: &[u8], frames: &[u64], path: KernelPath) -> Vec<Decision> {
+    run_at(file, frames, Kernels::Fast, Some(path), 0)
+}
+
+/// [`run`] on `path` (else the detected one), in an arena starting `skew` bytes into its
+/// buffer.
+fn run_at(
+    file: &[u8],
+    frames: &[u64],
+    k: Kernels,
+    path: Option<KernelPath>,
+    skew: usize,
+) -> Vec<Decision> {
     let mut buf = vec![0u8; Policy::arena_bytes(file).unwrap() + skew];
     let mut p = Policy::new(file, &mut buf[skew..]).unwrap();
     p.set_kernels(k);
+    if let Some(path) = path {
+        p.set_kernel_path(path).unwrap();
+        assert_eq!(p.kernel_path(), path);
+    }
     frames
         .iter()
         .map(|s| p.step(&frame(*s), &SCALARS))
@@ -134,8 +150,9 @@ fn decisions_depend_only_on_the_last_four_frames_and_state() {
 /// A test-graph builder: configuration and seed to file bytes.
 type Builder = fn(ActionConfig, u64) -> Vec<u8>;
 
-/// For int8 and int16 test graphs of every configuration: the reference and fast kernels
-/// decide alike, runs repeat, and an arena at an odd address changes nothing.
+/// For int8 and int16 test graphs of every configuration: the reference kernels and the fast
+/// ones on every path decide alike, runs repeat, and an arena at an odd address changes
+/// nothing.
 #[test]
 fn reference_and_fast_kernels_agree_and_runs_are_deterministic() {
     let graphs: [(&str, Builder); 2] = [("int8", testgraph::tiny), ("int16", testgraph::tiny_i16)];
@@ -147,7 +164,15 @@ fn reference_and_fast_kernels_agree_and_runs_are_deterministic() {
             let what = format!("{kind} {}", c.label());
             assert_eq!(fast, run(&file, &frames, Kernels::Reference), "{what}");
             assert_eq!(fast, run(&file, &frames, Kernels::Fast), "{what}");
-            assert_eq!(fast, run_at(&file, &frames, Kernels::Fast, 1), "{what}");
+            assert_eq!(
+                fast,
+                run_at(&file, &frames, Kernels::Fast, None, 1),
+                "{what}"
+            );
+            for f in support::kernel_paths() {
+                let path = f.path();
+                assert_eq!(fast, run_on(&file, &frames, path), "{what} on {path}");
+            }
             // The logits are not all equal (a degenerate graph would hide argmax bugs).
             assert!(
                 fast.iter()
@@ -245,10 +270,57 @@ fn int16_graphs_have_int16_activations_and_one_byte_of_alignment_slack() {
 fn paper_sized_int16_graph_reference_equals_fast() {
     let file = testgraph::paper_like_i16(ActionConfig::Rel05, 5);
     let frames = [1u64, 2, 3];
-    assert_eq!(
-        run(&file, &frames, Kernels::Fast),
-        run(&file, &frames, Kernels::Reference)
-    );
+    let reference = run(&file, &frames, Kernels::Reference);
+    for f in support::kernel_paths() {
+        let path = f.path();
+        assert_eq!(run_on(&file, &frames, path), reference, "on {path}");
+    }
+}
+
+/// A policy runs the detected path; forcing one this CPU has switches to it, one it lacks is
+/// refused with the paths named and changes nothing.
+#[test]
+fn kernel_path_is_detected_and_only_available_paths_can_be_forced() {
+    let file = testgraph::tiny(ActionConfig::Rel05, 2);
+    let mut arena = vec![0u8; Policy::arena_bytes(&file).unwrap()];
+    let mut p = Policy::new(&file, &mut arena).unwrap();
+    let detected = p.kernel_path();
+    assert_eq!(detected, KernelPath::detect());
+    assert!(detected.is_available());
+    #[cfg(target_arch = "x86_64")]
+    {
+        let avx2 = std::is_x86_feature_detected!("avx2");
+        assert_eq!(KernelPath::Avx2.is_available(), avx2);
+        let best = if avx2 {
+            KernelPath::Avx2
+        } else {
+            KernelPath::Sse2
+        };
+        assert_eq!(detected, best);
+        assert!(KernelPath::Portable.is_available() && KernelPath::Sse2.is_available());
+    }
+    for path in KernelPath::ALL {
+        let before = p.kernel_path();
+        match p.set_kernel_path(path) {
+            Ok(()) => {
+                assert!(path.is_available(), "{path}");
+                assert_eq!(p.kernel_path(), path);
+            }
+            Err(e) => {
+                assert!(!path.is_available(), "{path}");
+                assert_eq!(
+                    e,
+                    Error::KernelPathUnavailable {
+                        requested: path,
+                        running: before
+                    }
+                );
+                assert_eq!(p.kernel_path(), before);
+            }
+        }
+    }
+    let names: Vec<&str> = KernelPath::ALL.iter().map(|p| p.name()).collect();
+    assert_eq!(names, ["portable", "sse2", "avx2", "arm-dsp"]);
 }
 
 #[test]

@@ -1,8 +1,19 @@
 //! int8 and int16 kernels (TFLite's int8 and 16x8 schemes: int8 weights, activations of
-//! either type, generic over [`Act`]): the plain [`reference`] kernels, which define the bits, and
+//! either type, generic over [`Act`]): the plain [`reference`](mod@reference) kernels, which define the bits, and
 //! the [`fast`] ones the policy runs, which must produce the same bits for every input (the
 //! property test `tests/kernels_match.rs` checks this over random shapes, values and
-//! quantization parameters).
+//! quantization parameters, on every [`KernelPath`] the CPU has).
+//!
+//! Laid out as TFLite Micro and CMSIS-NN are: one file per op for the fast kernels
+//! (`fast/`), one file per instruction set for the inner products (`dot/`) and for the
+//! requantization's SIMD groups (`requant/`).
+//!
+//! Kernel paths ([`KernelPath`]): on x86_64 every build has the portable, SSE2 and AVX2
+//! kernels; with the `std` feature a policy picks AVX2 at construction when
+//! `is_x86_feature_detected!("avx2")` says the CPU has it, else SSE2. Without `std` (the
+//! device) the choice is made at compile time: AVX2 where the build enables it, else SSE2;
+//! the ARM DSP kernels on the targets `build.rs` marks `reins_arm_dsp` (their only path);
+//! portable elsewhere. AVX-512 (BW/VNNI): not implemented.
 //!
 //! Accumulation is wrapping i32 arithmetic everywhere. Sums in real files never come near
 //! 2^31, but a file may be crafted to make them, and wrapping is what keeps every summation
@@ -17,6 +28,56 @@ pub mod dot;
 pub mod fast;
 pub mod reference;
 pub mod requant;
+
+/// An implementation of the fast kernels, by instruction set. Every path gives the same
+/// bits; they differ in speed and in the CPUs that can run them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum KernelPath {
+    /// Plain loops, any CPU (the targets without another path; forcible on x86_64).
+    Portable,
+    /// x86_64's baseline SIMD.
+    Sse2,
+    /// x86_64 with AVX2 (Haswell and later, Zen and later).
+    Avx2,
+    /// The Cortex-M4's DSP extension (ARMv7E-M; ARMv7-A/R).
+    ArmDsp,
+}
+
+impl KernelPath {
+    /// Every path, slowest first.
+    pub const ALL: [KernelPath; 4] = [
+        KernelPath::Portable,
+        KernelPath::Sse2,
+        KernelPath::Avx2,
+        KernelPath::ArmDsp,
+    ];
+
+    /// The name benches and logs print: `portable`, `sse2`, `avx2`, `arm-dsp`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            KernelPath::Portable => "portable",
+            KernelPath::Sse2 => "sse2",
+            KernelPath::Avx2 => "avx2",
+            KernelPath::ArmDsp => "arm-dsp",
+        }
+    }
+
+    /// Whether this build has the path and this CPU can run it ([`fast::Fast::new`]).
+    pub fn is_available(self) -> bool {
+        fast::Fast::new(self).is_some()
+    }
+
+    /// The path a [`crate::Policy`] picks: [`fast::Fast::detect`].
+    pub fn detect() -> KernelPath {
+        fast::Fast::detect().path()
+    }
+}
+
+impl core::fmt::Display for KernelPath {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 mod sealed {
     pub trait Sealed {}

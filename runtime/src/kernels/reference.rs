@@ -206,6 +206,9 @@ pub fn avg_pool<A: Act, B: Act>(r: &Rescale, rows: usize, c: usize, x: &[A], out
 }
 
 /// Elementwise int8 lookup: `out = table[x + 128]`.
+// Inlinable on x86_64, where the fast kernels' AVX2 entry compiles this same code with
+// AVX2; elsewhere a call, as the device's tuning assumes.
+#[cfg_attr(target_arch = "x86_64", inline)]
 pub fn lut(table: &[u8; 256], x: &[i8], out: &mut [i8]) {
     for (o, &v) in out.iter_mut().zip(x) {
         *o = table[(v as i16 + 128) as usize] as i8;
@@ -215,6 +218,9 @@ pub fn lut(table: &[u8; 256], x: &[i8], out: &mut [i8]) {
 /// Elementwise int16 lookup with linear interpolation between 513 samples (i16 LE, see
 /// `model_format::Op::Lut`): `u = x + 32768`, `k = u >> 7`, `f = u & 127`,
 /// `out = clamp(t[k] + (((t[k + 1] - t[k]) * f + 64) >> 7))`.
+// Inlinable on x86_64, where the fast kernels' AVX2 entry compiles this same code with
+// AVX2; elsewhere a call, as the device's tuning assumes.
+#[cfg_attr(target_arch = "x86_64", inline)]
 pub fn lut16(table: &[u8], x: &[i16], out: &mut [i16]) {
     assert!(table.len() >= model_format::LUT16_BYTES);
     let t = |k: usize| model_format::le_i16(table, k) as i32;

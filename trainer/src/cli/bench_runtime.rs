@@ -7,7 +7,8 @@
 //! A second pass with `Policy::step_observed` times every op and sums the medians per op
 //! kind (stem, pointwise, depthwise, FC, Conv1D, tables, ...), the host's counterpart of the
 //! embedded check's instructions per op kind.
-//! [`RuntimeBench::json_fields`] gives the keys `reins bench --json` prints.
+//! [`RuntimeBench::json_fields`] gives the keys `reins bench --json` prints, the kernel path
+//! the policy chose for this CPU (`runtime_kernel_path`: `avx2`, `sse2`, ...) among them.
 use std::time::Instant;
 
 use runtime::{Policy, FRAME_BYTES};
@@ -20,6 +21,8 @@ const INPUTS: usize = 8;
 /// The step-time distribution of one policy file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RuntimeBench {
+    /// The kernel path the policy chose on this CPU (`Policy::kernel_path`).
+    pub kernel_path: &'static str,
     pub step_us_p50: f64,
     pub step_us_p99: f64,
     pub step_us_max: f64,
@@ -40,6 +43,7 @@ impl RuntimeBench {
         let mut put = |k: &str, v: serde_json::Value| {
             m.insert(k.to_string(), v);
         };
+        put("runtime_kernel_path", self.kernel_path.into());
         put("runtime_step_us_p50", self.step_us_p50.into());
         put("runtime_step_us_p99", self.step_us_p99.into());
         put("runtime_step_us_max", self.step_us_max.into());
@@ -104,6 +108,7 @@ pub fn runtime_bench(policy_bytes: &[u8], steps: usize) -> Result<RuntimeBench, 
     let pct = |p: f64| us[((us.len() - 1) as f64 * p).round() as usize];
     let op_kind_us = op_kinds(&mut policy, &frames, &scalars, steps.min(500));
     Ok(RuntimeBench {
+        kernel_path: policy.kernel_path().name(),
         step_us_p50: pct(0.50),
         step_us_p99: pct(0.99),
         step_us_max: us[us.len() - 1],

@@ -5,11 +5,44 @@
 //! reordered by [`prepare`] so that two word loads give `(p0, p2)` and `(p1, p3)`. Per 8 MACs
 //! (4 activations, 2 rows): 2 + 2 * (1 + 2 + 2) = 12 instructions instead of about 32 for
 //! scalar `ldrsb`/`mla`. `SMLAD`'s products are exact and its sum
-//! wraps modulo 2^32 (it only sets the Q flag), which is the reference's wrapping sum.
+//! wraps modulo 2^32 (it only sets the Q flag), which is the reference's wrapping sum: every
+//! function here must equal the scalar wrapping sums of [`crate::kernels::reference`].
+//!
+//! Compiled only for the targets `build.rs` marks `reins_arm_dsp` (ARMv7E-M, ARMv7-A/R), the
+//! only path such a build has; the embedded check runs it under QEMU against the host.
 
+use super::{Isa, Pairs, PAIR_OFFSET};
 use core::arch::asm;
 
 pub const LANES: usize = 4;
+
+/// The DSP extension's instruction set, which every `reins_arm_dsp` target has.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct ArmDsp;
+
+impl Isa for ArmDsp {
+    const LANES: usize = LANES;
+    const DW_TAPS_INNER: bool = true;
+    const PAIRS: Pairs = Pairs::Rows2x2;
+    const DSP_REQUANT: bool = true;
+
+    #[inline(always)]
+    fn prepare(self, p: &mut [i16]) {
+        prepare(p)
+    }
+    #[inline(always)]
+    fn dot(self, p: &[i16], w: &[i8]) -> i32 {
+        dot(p, w)
+    }
+    #[inline(always)]
+    fn dot4(self, p: &[i16], w: [&[i8]; 4]) -> [i32; 4] {
+        dot4(p, w)
+    }
+    #[inline(always)]
+    fn dot2x2(self, p: &[i16], n: usize, w0: &[i8], w1: &[i8]) -> [i32; 4] {
+        dot2x2(p, n.min(PAIR_OFFSET), w0, w1)
+    }
+}
 
 #[inline(always)]
 fn sxtb16(x: u32) -> u32 {
@@ -155,7 +188,7 @@ fn word_i8(c: &[i8]) -> u32 {
 /// `(p1, p3)` for `SXTB16(w, ror 8)`: the repacking is paid once per vector instead of once
 /// per weight row. A trailing partial group stays in order (the scalar tail reads it).
 #[inline(always)]
-pub fn prepare(p: &mut [i16]) {
+fn prepare(p: &mut [i16]) {
     for g in p.chunks_exact_mut(4) {
         g.swap(1, 2);
     }
@@ -187,11 +220,12 @@ fn dot2(p: &[i16], w0: &[i8], w1: &[i8]) -> [i32; 2] {
     [a0, a1]
 }
 
-/// `super::dot2x2`: vectors `p[..n]` and `p[PAIR_OFFSET..][..n]` against rows `w0`, `w1`.
-/// Per 4 activations: 4 activation words, 2 weight words, 4 `SXTB16`, 8 `SMLAD` (16 MACs).
+/// [`Isa::dot2x2`]: vectors `p[..n]` and `p[PAIR_OFFSET..][..n]` against rows `w0`, `w1`
+/// (`n <= PAIR_OFFSET`). Per 4 activations: 4 activation words, 2 weight words, 4 `SXTB16`,
+/// 8 `SMLAD` (16 MACs).
 #[inline(always)]
-pub fn dot2x2(p: &[i16], n: usize, w0: &[i8], w1: &[i8]) -> [i32; 4] {
-    use super::PAIR_OFFSET as OFF;
+fn dot2x2(p: &[i16], n: usize, w0: &[i8], w1: &[i8]) -> [i32; 4] {
+    const OFF: usize = PAIR_OFFSET;
     // The assembly below addresses the second vector as `#2048` (bytes) past the first.
     const _: () = assert!(OFF * 2 == 2048);
     let (pa, pb) = (&p[..n], &p[OFF..][..n]);
@@ -258,7 +292,7 @@ pub fn dot2x2(p: &[i16], n: usize, w0: &[i8], w1: &[i8]) -> [i32; 4] {
 
 /// Four dot products sharing `p` (laid out by [`prepare`]), as two passes of two rows.
 #[inline(always)]
-pub fn dot4(p: &[i16], w: [&[i8]; 4]) -> [i32; 4] {
+fn dot4(p: &[i16], w: [&[i8]; 4]) -> [i32; 4] {
     let [a, b] = dot2(p, w[0], w[1]);
     let [c, d] = dot2(p, w[2], w[3]);
     [a, b, c, d]
@@ -266,7 +300,7 @@ pub fn dot4(p: &[i16], w: [&[i8]; 4]) -> [i32; 4] {
 
 /// One dot product over `p` (laid out by [`prepare`]).
 #[inline(always)]
-pub fn dot(p: &[i16], w: &[i8]) -> i32 {
+fn dot(p: &[i16], w: &[i8]) -> i32 {
     let n = p.len();
     let w = &w[..n];
     let body = n - n % 4;

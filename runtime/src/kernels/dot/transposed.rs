@@ -1,0 +1,163 @@
+//! x86_64: matrix-vector products against a weight matrix transposed once per kernel call
+//! into input pairs, `wt[(k * coutp + co) * 2 + t] = w[co][2k + t]` (0 past `n` or `cout`),
+//! so that [`CB`] output channels sit in SIMD lanes: per input pair one broadcast and one
+//! `pmaddwd` per 4 (SSE2) or 8 (AVX2) channels, no horizontal sums. The windowed
+//! convolutions' x86 strategy (`fast/conv.rs`); each block must equal the wrapping scalar
+//! sums of [`crate::kernels::reference::conv`].
+
+use super::{Avx2, Isa, Sse2};
+use core::arch::x86_64::*;
+
+/// Output channels per block (one block's accumulators stay in registers).
+pub const CB: usize = 16;
+/// Largest transposed matrix kept on the stack (i16 entries; 32 KiB).
+pub const TW: usize = 16384;
+
+/// Channels padded to whole blocks.
+pub fn padded_cout(cout: usize) -> usize {
+    cout.div_ceil(CB) * CB
+}
+
+/// Entries [`transpose`] writes for an `n`-input, `cout`-output matrix.
+pub fn entries(n: usize, cout: usize) -> usize {
+    n.div_ceil(2) * padded_cout(cout) * 2
+}
+
+/// Writes the transposed pairs of the `[cout][n]` matrix `w` into `wt` (which must hold
+/// [`entries`] values).
+pub fn transpose(w: &[i8], n: usize, cout: usize, wt: &mut [i16]) {
+    let coutp = padded_cout(cout);
+    let wt = &mut wt[..entries(n, cout)];
+    wt.fill(0);
+    for (co, row) in w.chunks_exact(n.max(1)).take(cout).enumerate() {
+        for (i, &v) in row.iter().enumerate() {
+            wt[((i / 2) * coutp + co) * 2 + i % 2] = v as i16;
+        }
+    }
+}
+
+/// The instruction sets with a transposed block.
+pub(crate) trait Transposed: Isa {
+    /// `acc[j] += Σ_i p[i] * w[cb + j][i]` for the block of channels starting at `cb` (a
+    /// multiple of [`CB`]), `p` of even length `2 * kp` (zero-padded), `wt` from
+    /// [`transpose`] with `coutp` padded channels. Wrapping sums (each `pmaddwd` pair is
+    /// exact: `|x| <= 32768`, `|w| <= 128`, so a pair sums to at most 2^23).
+    fn block(self, p: &[i16], wt: &[i16], coutp: usize, cb: usize, acc: &mut [i32; CB]);
+}
+
+/// Checks the block's reads are in range and returns the number of input pairs `kp`.
+#[inline(always)]
+fn pairs_in_range(p: &[i16], wt: &[i16], coutp: usize, cb: usize) -> usize {
+    let kp = p.len() / 2;
+    assert!(cb + CB <= coutp && (kp == 0 || wt.len() >= ((kp - 1) * coutp + cb + CB) * 2));
+    kp
+}
+
+impl Transposed for Sse2 {
+    #[inline(always)]
+    fn block(self, p: &[i16], wt: &[i16], coutp: usize, cb: usize, acc: &mut [i32; CB]) {
+        let kp = pairs_in_range(p, wt, coutp, cb);
+        // SAFETY: SSE2 is baseline on x86_64. Pair k reads p[2k..2k + 2] (2k + 2 <= p.len())
+        // and the 2 * CB i16 of wt at (k * coutp + cb) * 2, in range by `pairs_in_range`'s
+        // assert; acc is CB i32.
+        unsafe {
+            let pp = p.as_ptr() as *const i32;
+            let wp = wt.as_ptr().add(cb * 2);
+            let ld = |k: usize, h: usize| {
+                _mm_loadu_si128(wp.add(k * coutp * 2 + 8 * h) as *const __m128i)
+            };
+            let la = |j: usize| _mm_loadu_si128(acc.as_ptr().add(4 * j) as *const __m128i);
+            let (mut a0, mut a1, mut a2, mut a3) = (la(0), la(1), la(2), la(3));
+            // Odd pairs into a second set (as in the AVX2 path: latency-bound otherwise).
+            let z = _mm_setzero_si128();
+            let (mut b0, mut b1, mut b2, mut b3) = (z, z, z, z);
+            let mut k = 0;
+            while k + 2 <= kp {
+                let x = _mm_set1_epi32(pp.add(k).read_unaligned());
+                let y = _mm_set1_epi32(pp.add(k + 1).read_unaligned());
+                a0 = _mm_add_epi32(a0, _mm_madd_epi16(x, ld(k, 0)));
+                a1 = _mm_add_epi32(a1, _mm_madd_epi16(x, ld(k, 1)));
+                a2 = _mm_add_epi32(a2, _mm_madd_epi16(x, ld(k, 2)));
+                a3 = _mm_add_epi32(a3, _mm_madd_epi16(x, ld(k, 3)));
+                b0 = _mm_add_epi32(b0, _mm_madd_epi16(y, ld(k + 1, 0)));
+                b1 = _mm_add_epi32(b1, _mm_madd_epi16(y, ld(k + 1, 1)));
+                b2 = _mm_add_epi32(b2, _mm_madd_epi16(y, ld(k + 1, 2)));
+                b3 = _mm_add_epi32(b3, _mm_madd_epi16(y, ld(k + 1, 3)));
+                k += 2;
+            }
+            if k < kp {
+                let x = _mm_set1_epi32(pp.add(k).read_unaligned());
+                a0 = _mm_add_epi32(a0, _mm_madd_epi16(x, ld(k, 0)));
+                a1 = _mm_add_epi32(a1, _mm_madd_epi16(x, ld(k, 1)));
+                a2 = _mm_add_epi32(a2, _mm_madd_epi16(x, ld(k, 2)));
+                a3 = _mm_add_epi32(a3, _mm_madd_epi16(x, ld(k, 3)));
+            }
+            let sums = [
+                _mm_add_epi32(a0, b0),
+                _mm_add_epi32(a1, b1),
+                _mm_add_epi32(a2, b2),
+                _mm_add_epi32(a3, b3),
+            ];
+            for (j, a) in sums.into_iter().enumerate() {
+                _mm_storeu_si128(acc.as_mut_ptr().add(4 * j) as *mut __m128i, a);
+            }
+        }
+    }
+}
+
+impl Transposed for Avx2 {
+    #[inline(always)]
+    fn block(self, p: &[i16], wt: &[i16], coutp: usize, cb: usize, acc: &mut [i32; CB]) {
+        // SAFETY: `self` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
+        // (run time with `std`, the build's target features without): this CPU has it.
+        unsafe { block_avx2(p, wt, coutp, cb, acc) }
+    }
+}
+
+/// [`Transposed::block`] with 256-bit registers: 8 channels per `vpmaddwd`.
+///
+/// # Safety
+/// The CPU must have AVX2. Call it from an AVX2 entry (else each intrinsic is a call; see
+/// `dot/avx2.rs`).
+#[inline(always)]
+unsafe fn block_avx2(p: &[i16], wt: &[i16], coutp: usize, cb: usize, acc: &mut [i32; CB]) {
+    let kp = pairs_in_range(p, wt, coutp, cb);
+    // SAFETY: the CPU has AVX2, by this function's contract. Pair k reads p[2k..2k + 2]
+    // (2k + 2 <= p.len()) and the 2 * CB i16 of wt at (k * coutp + cb) * 2, in range by
+    // `pairs_in_range`'s assert; acc is CB i32.
+    unsafe {
+        let pp = p.as_ptr() as *const i32;
+        let wp = wt.as_ptr().add(cb * 2);
+        // A function, not a closure: a closure has no target features of its own (see
+        // `dot/avx2.rs`).
+        #[inline(always)]
+        unsafe fn load(wp: *const i16, coutp: usize, k: usize, h: usize) -> __m256i {
+            // SAFETY: the caller's reads are in range (see the block's SAFETY); AVX2 by
+            // `block_avx2`'s contract.
+            unsafe { _mm256_loadu_si256(wp.add(k * coutp * 2 + 16 * h) as *const __m256i) }
+        }
+        let mut a0 = _mm256_loadu_si256(acc.as_ptr() as *const __m256i);
+        let mut a1 = _mm256_loadu_si256(acc.as_ptr().add(8) as *const __m256i);
+        // Odd pairs into a second set of accumulators: two independent chains per register
+        // (the loop is bound by vpmaddwd + vpaddd latency otherwise).
+        let (mut b0, mut b1) = (_mm256_setzero_si256(), _mm256_setzero_si256());
+        let mut k = 0;
+        while k + 2 <= kp {
+            let x = _mm256_set1_epi32(pp.add(k).read_unaligned());
+            let y = _mm256_set1_epi32(pp.add(k + 1).read_unaligned());
+            a0 = _mm256_add_epi32(a0, _mm256_madd_epi16(x, load(wp, coutp, k, 0)));
+            a1 = _mm256_add_epi32(a1, _mm256_madd_epi16(x, load(wp, coutp, k, 1)));
+            b0 = _mm256_add_epi32(b0, _mm256_madd_epi16(y, load(wp, coutp, k + 1, 0)));
+            b1 = _mm256_add_epi32(b1, _mm256_madd_epi16(y, load(wp, coutp, k + 1, 1)));
+            k += 2;
+        }
+        if k < kp {
+            let x = _mm256_set1_epi32(pp.add(k).read_unaligned());
+            a0 = _mm256_add_epi32(a0, _mm256_madd_epi16(x, load(wp, coutp, k, 0)));
+            a1 = _mm256_add_epi32(a1, _mm256_madd_epi16(x, load(wp, coutp, k, 1)));
+        }
+        let (a0, a1) = (_mm256_add_epi32(a0, b0), _mm256_add_epi32(a1, b1));
+        _mm256_storeu_si256(acc.as_mut_ptr() as *mut __m256i, a0);
+        _mm256_storeu_si256(acc.as_mut_ptr().add(8) as *mut __m256i, a1);
+    }
+}

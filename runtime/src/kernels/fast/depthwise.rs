@@ -1,0 +1,103 @@
+//! Depthwise convolution (channel multiplier 1). It accumulates across channels instead of
+//! along rows (the weights `[ky][kx][c]` are contiguous in `c`): groups of `DW_GROUP`
+//! channels with the taps innermost (the Cortex-M4's DSP halfword multiplies, AVX2), or the
+//! whole channel block innermost (SSE2, portable), as the path's `Isa::DW_TAPS_INNER` says.
+//! Must equal [`crate::kernels::reference::depthwise`] bit for bit.
+
+use super::rows::load_bias;
+use super::DW;
+use crate::kernels::dot::{Isa, DW_GROUP};
+use crate::kernels::requant::ChannelParams;
+use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
+
+/// Depthwise convolution. Same contract and bits as
+/// [`crate::kernels::reference::depthwise`].
+#[inline(always)]
+pub(super) fn depthwise<I: Isa, A: Act, B: Act>(
+    isa: I,
+    s: &ConvShape,
+    x: &[A],
+    w: &[i8],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) {
+    assert!(s.cin == s.cout);
+    assert!(x.len() >= s.in_len() && w.len() >= s.depthwise_weights() && out.len() >= s.out_len());
+    assert!(q.covers(s.cout));
+    let c = s.cout;
+    let mut rq = ChannelParams::new();
+    let mut acc = [0i32; DW];
+    for oy in 0..s.ho {
+        let (y0, y1) = s.taps_y(oy);
+        for ox in 0..s.wo {
+            let (x0, x1) = s.taps_x(ox);
+            let o = &mut out[(oy * s.wo + ox) * c..][..c];
+            for c0 in (0..c).step_by(DW) {
+                let cb = (c - c0).min(DW);
+                let acc = &mut acc[..cb];
+                load_bias(q, c0, acc);
+                if !I::DW_TAPS_INNER {
+                    // The channels innermost, across the whole block.
+                    for ky in y0..y1 {
+                        let iy = oy * s.stride + ky - s.pad_h;
+                        for kx in x0..x1 {
+                            let ix = ox * s.stride + kx - s.pad_w;
+                            let xs = &x[(iy * s.w + ix) * c + c0..][..cb];
+                            let ws = &w[(ky * s.kw + kx) * c + c0..][..cb];
+                            for ((a, &xv), &wv) in acc.iter_mut().zip(xs).zip(ws) {
+                                let d = xv.widen1(oq.in_zp) as i32;
+                                *a = a.wrapping_add(d * wv as i32);
+                            }
+                        }
+                    }
+                    rq.apply(isa, q, c0, c, acc, oq, &mut o[c0..]);
+                    continue;
+                }
+                // Groups of DW_GROUP channels with the taps innermost, so each group's
+                // accumulators stay in registers across the window; a short last group
+                // (channels not a multiple of DW_GROUP) one channel at a time.
+                for (g, a) in acc.chunks_mut(DW_GROUP).enumerate() {
+                    let cg = c0 + g * DW_GROUP;
+                    if let Ok(a) = <&mut [i32; DW_GROUP]>::try_from(&mut *a) {
+                        let mut r = *a;
+                        for ky in y0..y1 {
+                            let iy = oy * s.stride + ky - s.pad_h;
+                            for kx in x0..x1 {
+                                let ix = ox * s.stride + kx - s.pad_w;
+                                let (xi, wi) =
+                                    ((iy * s.w + ix) * c + cg, (ky * s.kw + kx) * c + cg);
+                                // SAFETY: in range without a check per tap: taps_y/taps_x keep
+                                // iy < h and ix < w, ky < kh and kx < kw, and this group's
+                                // channels cg..cg + DW_GROUP are < c; so xi + DW_GROUP <= h * w
+                                // * c = in_len <= x.len() and wi + DW_GROUP <= kh * kw * c =
+                                // depthwise_weights <= w.len(), both asserted on entry.
+                                let (xs, ws) = unsafe {
+                                    (
+                                        x.get_unchecked(xi..xi + DW_GROUP),
+                                        w.get_unchecked(wi..wi + DW_GROUP),
+                                    )
+                                };
+                                A::dw_mac(&mut r, xs, ws, oq.in_zp);
+                            }
+                        }
+                        *a = r;
+                        continue;
+                    }
+                    for ky in y0..y1 {
+                        let iy = oy * s.stride + ky - s.pad_h;
+                        for kx in x0..x1 {
+                            let ix = ox * s.stride + kx - s.pad_w;
+                            let xs = &x[(iy * s.w + ix) * c + cg..][..a.len()];
+                            let ws = &w[(ky * s.kw + kx) * c + cg..][..a.len()];
+                            for ((a, &xv), &wv) in a.iter_mut().zip(xs).zip(ws) {
+                                *a = a.wrapping_add(xv.widen1(oq.in_zp) as i32 * wv as i32);
+                            }
+                        }
+                    }
+                }
+                rq.apply(isa, q, c0, c, acc, oq, &mut o[c0..]);
+            }
+        }
+    }
+}

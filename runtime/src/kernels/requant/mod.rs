@@ -1,0 +1,195 @@
+//! Requantization of a block of accumulators with per-channel parameters decoded once.
+//!
+//! `quant::requant` decodes the multiplier bytes, clamps the shift into a left and a right
+//! part and guards the one overflowing `SRDHM` input on every call: about 40 instructions
+//! on a Cortex-M4, more than the 24 multiply-accumulates of a small pointwise output. The
+//! optimised kernels requantize the same channels for every pixel, so [`ChannelParams`]
+//! decodes them once per kernel call into arrays (on the stack) and [`requant_lean`] does
+//! the rest: the same formula, bit for bit, with the shifts and rounding mask ready and the
+//! `i32::MIN * i32::MIN` guard dropped, which is exact because every multiplier it is used
+//! with is non-negative (validated files always are; a block with a negative one takes
+//! the general `quant::requant`).
+//!
+//! Groups of channels at once where the kernel path has SIMD for it: `sse2.rs` (4 lanes) and
+//! `avx2.rs` (8), reached through `dot::Isa::requant_lean_groups`; the Cortex-M4 path takes
+//! [`requant_dsp`] instead. Each must equal `quant::requant` (`tests/kernels_match.rs` and
+//! `tests/quant.rs` check it).
+
+use super::dot::Isa;
+use super::{Act, ChannelQuant, OutQuant};
+use crate::quant::requant;
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx2;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod sse2;
+
+/// Channels decoded at a time.
+pub const BLOCK: usize = 256;
+
+/// The clamped code `quant::requant(acc, m, s, ...)` gives (any output type), for `m >= 0`,
+/// with `left = clamp(s, 0, 30)`, `right = clamp(-s, 0, 31)` and `mask = 2^right - 1`
+/// precomputed.
+#[inline(always)]
+pub fn requant_lean(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &OutQuant) -> i32 {
+    let x = acc.saturating_mul(1 << left);
+    // m >= 0, so x * m is never i32::MIN * i32::MIN: SRDHM needs no saturation here.
+    let y = ((x as i64 * m as i64 + (1 << 30)) >> 31) as i32;
+    let threshold = (mask >> 1) + (y < 0) as i32;
+    let r = (y >> right) + ((y & mask) > threshold) as i32;
+    r.saturating_add(oq.out_zp).clamp(oq.min, oq.max)
+}
+
+/// The clamped code `quant::requant(acc, m, -e, ...)` gives (any output type), for `m >= 0`
+/// and a right shift `e` in `2..=31` (no left shift), with `khi = 2^(e - 2)` and `sh = e - 1` precomputed: one 64-bit multiply-add
+/// (`SMLAL` on a Cortex-M4) and one shift instead of the high multiply and the rounding
+/// divide. Why it is the same bits (p = acc * m, exact in i64):
+/// - `SRDHM` is `y = floor((p + 2^30) / 2^31)` (no saturation case: `m >= 0`), and gemmlowp's
+///   rounding divide is `floor((y + 2^(e-1) - [y < 0]) / 2^e)`. Nested floors of divisions
+///   by positive integers compose, `floor((floor(A / B) + c) / D) = floor((A + cB) / BD)`,
+///   so the result is `floor((p + 2^30 + 2^(30+e) - [y < 0] 2^31) / 2^(31+e))`.
+/// - `[y < 0]` may be replaced by `[acc < 0]`: they differ only for `acc < 0` with
+///   `0 <= p + 2^30 < 2^30`, where the numerator is in `[2^(30+e) - 2^31, 2^(31+e))`, in
+///   `[0, 2^(31+e))` for `e >= 1`, so both give 0.
+/// - The nudge `2^30 + 2^(30+e) - [acc < 0] 2^31` as a 64-bit `hi:lo` is
+///   `lo = 2^30 | (acc & 2^31)`, `hi = 2^(e-2) + (acc >> 31)` (for `e >= 2` the low word
+///   `2^30 - 2^31` borrows exactly the 1 that `acc >> 31` subtracts); the sum stays within
+///   ±2^63, and `>> (31 + e)` is the high word shifted by `e - 1`, which fits in i32.
+///
+/// `tests/quant.rs` checks it against `requant_i8` over the edges and a random sweep.
+#[inline(always)]
+pub fn requant_dsp(acc: i32, m: i32, khi: i32, sh: u32, oq: &OutQuant) -> i32 {
+    let lo = ((acc as u32) & 0x8000_0000) | 0x4000_0000;
+    let hi = khi.wrapping_add(acc >> 31);
+    let nudge = ((hi as i64) << 32) | lo as i64;
+    let t = nudge.wrapping_add(acc as i64 * m as i64);
+    let r = ((t >> 32) as i32) >> (sh & 31);
+    r.saturating_add(oq.out_zp).clamp(oq.min, oq.max)
+}
+
+/// Decoded multipliers and shifts of channels `[base, base + len)`.
+pub struct ChannelParams {
+    m: [i32; BLOCK],
+    left: [i32; BLOCK],
+    right: [i32; BLOCK],
+    mask: [i32; BLOCK],
+    /// `2^(32 - right)` as a u32 bit pattern (0 for `right = 0`): the SSE2 path's variable
+    /// right shift is a multiply-high by it.
+    rmul: [i32; BLOCK],
+    /// `2^(right - 2)` and `right - 1`, for [`requant_dsp`] (meaningful when `dsp`).
+    khi: [i32; BLOCK],
+    sh: [i32; BLOCK],
+    base: usize,
+    len: usize,
+    /// Every multiplier of the block is non-negative (the lean path is exact).
+    lean: bool,
+    /// Every channel of the block has `m >= 0`, no left shift and `right >= 2`
+    /// ([`requant_dsp`] is exact).
+    dsp: bool,
+}
+
+impl Default for ChannelParams {
+    fn default() -> ChannelParams {
+        ChannelParams::new()
+    }
+}
+
+impl ChannelParams {
+    pub fn new() -> ChannelParams {
+        ChannelParams {
+            m: [0; BLOCK],
+            left: [0; BLOCK],
+            right: [0; BLOCK],
+            mask: [0; BLOCK],
+            rmul: [0; BLOCK],
+            khi: [0; BLOCK],
+            sh: [0; BLOCK],
+            base: 0,
+            len: 0,
+            lean: false,
+            dsp: false,
+        }
+    }
+
+    /// Makes sure channels `[c0, c0 + n)` are decoded (loading from `c0` up to `BLOCK`
+    /// channels of the `total` when they are not). `n <= BLOCK`.
+    #[inline(always)]
+    fn ensure(&mut self, q: &ChannelQuant<'_>, c0: usize, n: usize, total: usize) {
+        if c0 >= self.base && c0 + n <= self.base + self.len {
+            return;
+        }
+        let len = (total - c0).clamp(n, BLOCK);
+        let mult = &q.multiplier[4 * c0..4 * (c0 + len)];
+        let shift = &q.shift[c0..c0 + len];
+        self.lean = true;
+        self.dsp = true;
+        for (j, (m, &s)) in mult.chunks_exact(4).zip(shift).enumerate().take(BLOCK) {
+            let m = i32::from_le_bytes([m[0], m[1], m[2], m[3]]);
+            let s = s as i8 as i32;
+            let right = (-s).clamp(0, 31) as u32;
+            self.m[j] = m;
+            self.left[j] = s.clamp(0, 30);
+            self.right[j] = right as i32;
+            self.mask[j] = (1u32 << right).wrapping_sub(1) as i32;
+            self.rmul[j] = if right == 0 {
+                0
+            } else {
+                (1u64 << (32 - right)) as u32 as i32
+            };
+            self.khi[j] = 1i32.wrapping_shl(right.wrapping_sub(2));
+            self.sh[j] = right as i32 - 1;
+            self.lean &= m >= 0;
+            self.dsp &= m >= 0 && s <= -2;
+        }
+        (self.base, self.len) = (c0, len);
+    }
+
+    /// Requantizes `acc` (channels `c0..c0 + acc.len()` of `total`) into `out` (int8 or
+    /// int16: the same formulas; the SIMD paths pack to the output's width at the end), with
+    /// the groups of instruction set `isa`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn apply<I: Isa, B: Act>(
+        &mut self,
+        isa: I,
+        q: &ChannelQuant<'_>,
+        c0: usize,
+        total: usize,
+        acc: &[i32],
+        oq: &OutQuant,
+        out: &mut [B],
+    ) {
+        let n = acc.len();
+        self.ensure(q, c0, n, total);
+        let k = c0 - self.base;
+        let (m, mask) = (&self.m[k..k + n], &self.mask[k..k + n]);
+        let (left, right) = (&self.left[k..k + n], &self.right[k..k + n]);
+        let rmul = &self.rmul[k..k + n];
+        let out = &mut out[..n];
+        let (khi, sh) = (&self.khi[k..k + n], &self.sh[k..k + n]);
+        if I::DSP_REQUANT && self.dsp {
+            for j in 0..n {
+                out[j] = B::put(requant_dsp(acc[j], m[j], khi[j], sh[j] as u32, oq));
+            }
+            return;
+        }
+        if self.lean {
+            // Whole groups with SIMD where the path has it (8 with AVX2, 4 with SSE2); the
+            // rest one at a time.
+            let done = isa.requant_lean_groups(acc, m, left, right, rmul, mask, oq, out);
+            for j in done..n {
+                out[j] = B::put(if self.dsp {
+                    requant_dsp(acc[j], m[j], khi[j], sh[j] as u32, oq)
+                } else {
+                    let (l, r) = (left[j] as u32, right[j] as u32);
+                    requant_lean(acc[j], m[j], l, r, mask[j], oq)
+                });
+            }
+        } else {
+            for j in 0..n {
+                let s = left[j] - right[j];
+                out[j] = B::put(requant(acc[j], m[j], s, oq.out_zp, oq.min, oq.max));
+            }
+        }
+    }
+}
