@@ -9,9 +9,15 @@
 //! reconstructions lose the policy never receives; the route band is a few hundred of 12,288
 //! values, and plain MSE lets it fade into the road, so its pixels weigh
 //! [`AeConfig::route_weight`] times the others in the loss.
+//!
+//! Two implementations train the pair ([`AeBackend`]): burn's autodiff and Adam (the reference)
+//! and `fastnet::ae` (hand-written passes, the default). Both start from the same initial
+//! parameters and draw the same minibatches; the trained parameters and running statistics
+//! end up in the burn [`Autoencoder`] either way.
 
 use crate::arch::ArchSpec;
 use crate::envs::{EnvFactory, FRAME_LEN};
+use crate::fastnet::ae::FastAe;
 use crate::nn::init::{Init, RELU_GAIN};
 use crate::nn::{frames_to_tensor, to_vec, Encoder};
 use burn::nn::conv::ConvTranspose2d;
@@ -41,6 +47,37 @@ pub struct AeConfig {
     /// Weight of route pixels in the loss (others weigh 1).
     #[serde(default = "default_route_weight")]
     pub route_weight: f32,
+    /// Which implementation trains. A config without one predates the fast path and was
+    /// trained by burn.
+    #[serde(default = "AeBackend::reference")]
+    pub backend: AeBackend,
+}
+
+/// The implementation of the pretraining step. Both compute the same loss, batch norm and
+/// Adam; they differ in floating-point rounding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AeBackend {
+    /// `fastnet::ae`: hand-written passes, no autodiff tape; weights independent of the
+    /// thread count.
+    Fast,
+    /// burn's autodiff and Adam, the reference the fast path is tested against; its weights
+    /// depend on the thread count.
+    Burn,
+}
+
+impl AeBackend {
+    pub fn reference() -> AeBackend {
+        AeBackend::Burn
+    }
+
+    pub fn from_name(s: &str) -> Option<AeBackend> {
+        match s {
+            "fast" => Some(AeBackend::Fast),
+            "burn" => Some(AeBackend::Burn),
+            _ => None,
+        }
+    }
 }
 
 fn default_route_weight() -> f32 {
@@ -61,6 +98,7 @@ impl AeConfig {
                 lr: 1e-3,
                 steer_noise: 0.3,
                 route_weight: ROUTE_WEIGHT,
+                backend: AeBackend::Fast,
             },
             "small" => AeConfig {
                 frames: 8_000,
@@ -70,6 +108,7 @@ impl AeConfig {
                 lr: 1e-3,
                 steer_noise: 0.3,
                 route_weight: ROUTE_WEIGHT,
+                backend: AeBackend::Fast,
             },
             _ => AeConfig {
                 frames: 200,
@@ -79,6 +118,7 @@ impl AeConfig {
                 lr: 1e-3,
                 steer_noise: 0.3,
                 route_weight: ROUTE_WEIGHT,
+                backend: AeBackend::Fast,
             },
         }
     }
@@ -222,8 +262,32 @@ fn weighted_mse(recon: Tensor<4>, target: Tensor<4>, weights: Tensor<4>) -> Tens
         .mean()
 }
 
+/// The reconstructions `[B, 3, 64, 64]` and the training loss of `model` on `batch`: the
+/// burn path's step (batch norm in training mode when `dev` is an autodiff device, which
+/// moves the running statistics), and the fast path's reference.
+pub(crate) fn train_forward(
+    model: &Autoencoder,
+    batch: &[&[u8]],
+    route_weight: f32,
+    dev: &Device,
+) -> (Tensor<4>, Tensor<1>) {
+    let x = frames_to_tensor(batch, [64, 64, 3], dev);
+    let wts = route_weights(batch, route_weight, dev);
+    let recon = model.decoder.forward(model.encoder.forward(x.clone()));
+    (recon.clone(), weighted_mse(recon, x, wts))
+}
+
 fn is_route(px: &[u8]) -> bool {
     px == sim::bev::ROUTE_RGB
+}
+
+/// The loss weight of an RGB pixel: `route_weight` on the route, 1 elsewhere.
+pub(crate) fn pixel_weight(px: &[u8], route_weight: f32) -> f32 {
+    if is_route(px) {
+        route_weight
+    } else {
+        1.0
+    }
 }
 
 /// Loss weights `[B, 3, 64, 64]`: `route_weight` on route pixels, 1 elsewhere.
@@ -231,8 +295,7 @@ fn route_weights(frames: &[&[u8]], route_weight: f32, dev: &Device) -> Tensor<4>
     let mut v = Vec::with_capacity(frames.len() * FRAME_LEN);
     for f in frames {
         for px in f.chunks_exact(3) {
-            let w = if is_route(px) { route_weight } else { 1.0 };
-            v.extend([w; 3]);
+            v.extend([pixel_weight(px, route_weight); 3]);
         }
     }
     Tensor::<4>::from_data(TensorData::new(v, [frames.len(), 64, 64, 3]), dev).permute([0, 3, 1, 2])
@@ -330,6 +393,42 @@ pub struct PretrainReport {
     pub held_out: Vec<Box<[u8; FRAME_LEN]>>,
 }
 
+/// Draws minibatches: passes over the training frames, each in a fresh shuffle (both
+/// backends draw the same ones).
+struct Sampler<'a> {
+    train: &'a [&'a [u8; FRAME_LEN]],
+    rng: ChaCha8Rng,
+    order: Vec<usize>,
+    pos: usize,
+}
+
+impl<'a> Sampler<'a> {
+    fn new(train: &'a [&'a [u8; FRAME_LEN]], seed: u64) -> Sampler<'a> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(7);
+        let order: Vec<usize> = (0..train.len()).collect();
+        Sampler {
+            train,
+            rng,
+            pos: order.len(),
+            order,
+        }
+    }
+
+    /// The next `batch` frames (at most every training frame) into `out`.
+    fn fill(&mut self, batch: usize, out: &mut Vec<&'a [u8]>) {
+        out.clear();
+        while out.len() < batch.min(self.train.len()) {
+            if self.pos == self.order.len() {
+                self.order.shuffle(&mut self.rng);
+                self.pos = 0;
+            }
+            out.push(self.train[self.order[self.pos]].as_slice());
+            self.pos += 1;
+        }
+    }
+}
+
 /// Trains the autoencoder on `frames` and returns the encoder (train-mode BN statistics
 /// are kept as its running statistics, used frozen by PPO).
 pub fn pretrain(
@@ -362,34 +461,32 @@ pub fn pretrain(
             .collect();
         (v, t)
     };
-    let mut optim = AdamConfig::new().init();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(7);
-    let mut order: Vec<usize> = (0..train.len()).collect();
-    let mut pos = order.len();
+    let mut sampler = Sampler::new(&train, seed);
+    let mut batch = Vec::with_capacity(cfg.batch);
     let mut curve = Vec::with_capacity(cfg.steps);
-    for step in 0..cfg.steps {
-        let mut batch = Vec::with_capacity(cfg.batch);
-        while batch.len() < cfg.batch.min(train.len()) {
-            if pos == order.len() {
-                order.shuffle(&mut rng);
-                pos = 0;
+    match cfg.backend {
+        AeBackend::Burn => {
+            let mut optim = AdamConfig::new().init();
+            for step in 0..cfg.steps {
+                sampler.fill(cfg.batch, &mut batch);
+                let (_, loss) = train_forward(&model, &batch, cfg.route_weight, &dev);
+                let l = to_vec(loss.clone().detach())[0];
+                let grads = GradientsParams::from_grads(loss.backward(), &model);
+                model = optim.step(cfg.lr, model, grads);
+                curve.push((step, l));
+                on_step(step, l);
             }
-            batch.push(train[order[pos]].as_slice());
-            pos += 1;
         }
-        let x = frames_to_tensor(&batch, [64, 64, 3], &dev);
-        let wts = route_weights(&batch, cfg.route_weight, &dev);
-        let loss = weighted_mse(
-            model.decoder.forward(model.encoder.forward(x.clone())),
-            x,
-            wts,
-        );
-        let l = to_vec(loss.clone().detach())[0];
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optim.step(cfg.lr, model, grads);
-        curve.push((step, l));
-        on_step(step, l);
+        AeBackend::Fast => {
+            let mut fast = FastAe::from_burn(arch, &model);
+            for step in 0..cfg.steps {
+                sampler.fill(cfg.batch, &mut batch);
+                let l = fast.step(&batch, cfg.route_weight, cfg.lr);
+                curve.push((step, l));
+                on_step(step, l);
+            }
+            model = fast.to_burn(model);
+        }
     }
     let val_loss = eval_loss(&model, &val);
     let val_owned: Vec<Box<[u8; FRAME_LEN]>> = val.iter().map(|f| Box::new(**f)).collect();
@@ -517,10 +614,10 @@ mod tests {
     }
 
     #[test]
-    fn decoder_restores_the_frame_size_and_training_lowers_the_loss() {
+    fn decoder_restores_the_frame_size_and_training_lowers_the_loss_on_both_backends() {
         let arch = ArchSpec::tiny();
         let factory = |_i: usize| -> Box<dyn DrivingEnv> { Box::new(ToyLane::default()) };
-        let cfg = AeConfig {
+        let mut cfg = AeConfig {
             frames: 64,
             collectors: 2,
             steps: 12,
@@ -528,6 +625,7 @@ mod tests {
             lr: 3e-3,
             steer_noise: 0.3,
             route_weight: ROUTE_WEIGHT,
+            backend: AeBackend::Burn,
         };
         let frames = collect_frames(&factory, &cfg, 1);
         assert_eq!(frames.len(), 64);
@@ -536,10 +634,35 @@ mod tests {
             collect_frames(&factory, &cfg, 1),
             "collection is deterministic"
         );
-        let rep = pretrain(&arch, &frames, &cfg, 5, |_, _| {});
-        let first = rep.curve[0].1;
-        let last = rep.curve.last().unwrap().1;
-        assert!(last < first, "loss did not fall: {first} -> {last}");
-        assert!(rep.val_loss.is_finite());
+        let burn = pretrain(&arch, &frames, &cfg, 5, |_, _| {});
+        cfg.backend = AeBackend::Fast;
+        let fast = pretrain(&arch, &frames, &cfg, 5, |_, _| {});
+        for rep in [&burn, &fast] {
+            let first = rep.curve[0].1;
+            let last = rep.curve.last().unwrap().1;
+            assert!(last < first, "loss did not fall: {first} -> {last}");
+            assert!(rep.val_loss.is_finite());
+        }
+        // Same initial parameters and the same first minibatch: the same first loss. The
+        // later ones drift apart only by rounding.
+        let (b0, f0) = (burn.curve[0].1, fast.curve[0].1);
+        assert!(
+            (b0 - f0).abs() <= 1e-4 * b0,
+            "first loss: burn {b0} vs fast {f0}"
+        );
+        let (bl, fl) = (burn.val_loss, fast.val_loss);
+        assert!(
+            (bl - fl).abs() <= 0.05 * bl,
+            "held-out loss: burn {bl} vs fast {fl}"
+        );
+    }
+
+    #[test]
+    fn a_config_without_a_backend_was_trained_by_burn() {
+        let mut v = serde_json::to_value(AeConfig::for_preset("small")).unwrap();
+        assert_eq!(v["backend"], "fast");
+        v.as_object_mut().unwrap().remove("backend");
+        let old: AeConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(old.backend, AeBackend::Burn);
     }
 }

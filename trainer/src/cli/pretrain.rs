@@ -5,7 +5,7 @@ use burn::module::Module;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use trainer::arch::ArchSpec;
-use trainer::autoencoder::{collect_frames, pretrain, write_reconstructions, AeConfig};
+use trainer::autoencoder::{collect_frames, pretrain, write_reconstructions, AeBackend, AeConfig};
 use trainer::checkpoint::write_atomic;
 use trainer::envs::EnvFactory;
 use trainer::nn::Encoder;
@@ -41,9 +41,15 @@ pub struct Args {
     /// Environment: sim (the simulator) or toy (a tiny test task).
     #[arg(long, default_value = "sim")]
     pub env: String,
-    /// Worker threads (results depend on it).
+    /// Worker threads. With `--backend fast` the trained weights do not depend on it (the
+    /// frames never do); with `burn` they are identical only for the same seed and thread
+    /// count.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// The training implementation: `fast` (hand-written passes, the default) or `burn` (the
+    /// reference, slower). Both compute the same loss, batch norm and Adam.
+    #[arg(long, default_value = "fast", value_parser = ["fast", "burn"])]
+    pub backend: String,
     /// Output folder: encoder.bpk, ae_loss.csv, ae_loss.png, recon.png.
     #[arg(long)]
     pub out: PathBuf,
@@ -67,6 +73,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if let Some(w) = a.route_weight {
         cfg.route_weight = w;
     }
+    cfg.backend = AeBackend::from_name(&a.backend).expect("clap checks --backend");
     let factory = trainer::envs_select::factory(
         &trainer::envs_select::family(&a.env, &a.routes)?,
         a.map.as_deref(),

@@ -460,6 +460,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 map: Some(a.map.clone()),
                 env: "sim".into(),
                 threads: a.threads,
+                backend: "fast".into(),
                 out: enc_dir.clone(),
             })?;
         }
