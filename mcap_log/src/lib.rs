@@ -28,6 +28,7 @@
 //! should leave every finished chunk readable, and replay reports where such a log ends.
 //! The writer finishes the current chunk at every episode end, so a crash loses at most the
 //! episode in progress (or one chunk of it).
+#![forbid(unsafe_code)]
 
 pub mod read;
 pub mod record;

@@ -10,6 +10,8 @@
 //! [`build`] plans the arena, counts MACs and writes a file. This crate does no arithmetic on
 //! the network: it describes and checks; `runtime` computes.
 #![cfg_attr(not(feature = "std"), no_std)]
+// The decoder is zero-copy through safe slices alone: no unsafe anywhere in it.
+#![forbid(unsafe_code)]
 
 mod check;
 mod decode;

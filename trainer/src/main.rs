@@ -17,11 +17,14 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Pretrain the image encoder as an autoencoder on BEV frames of the training sections.
+    #[cfg(feature = "train")]
     Pretrain(cli::pretrain::Args),
     /// Train a policy with masked PPO on one of the nine action spaces.
+    #[cfg(feature = "train")]
     Train(cli::train::Args),
     /// Quantize a trained run into an integer policy file (int8 weights, int16 activations)
     /// and check float-vs-integer agreement.
+    #[cfg(feature = "train")]
     Export(cli::export::Args),
     /// Print a policy file's header, ops, arena, MACs, provenance and CRC.
     Inspect(cli::inspect::Args),
@@ -36,6 +39,7 @@ enum Command {
     /// Replay an MCAP log through the runtime; exit 0 iff every decision matches.
     Replay(cli::replay::Args),
     /// The paper's study: train, export and evaluate every (configuration, seed), then report.
+    #[cfg(feature = "train")]
     Study(cli::study::Args),
     /// Measure simulator, runtime and trainer throughput.
     Bench(cli::bench::Args),
@@ -50,14 +54,22 @@ fn main() -> std::process::ExitCode {
         )
         .with_writer(std::io::stderr)
         .init();
+    #[cfg(not(feature = "train"))]
+    if let Some(code) = refuse_training_command() {
+        return code;
+    }
     let cli = Cli::parse();
     let result = match cli.command {
+        #[cfg(feature = "train")]
         Command::Pretrain(a) => cli::pretrain::run(a),
+        #[cfg(feature = "train")]
         Command::Train(a) => cli::train::run(a),
+        #[cfg(feature = "train")]
         Command::Export(a) => cli::export::run(a),
         Command::Inspect(a) => cli::inspect::run(a),
         Command::Run(a) => cli::run::run(a),
         Command::Replay(a) => cli::replay::run(a),
+        #[cfg(feature = "train")]
         Command::Study(a) => cli::study::run(a),
         Command::Drive(a) => cli::drive::run(a),
         Command::Map(a) => cli::map::run(a),
@@ -72,4 +84,21 @@ fn main() -> std::process::ExitCode {
             std::process::ExitCode::from(2)
         }
     }
+}
+
+/// The deploy build (no `train` feature) has no pretrain, train, export or study: say so and
+/// how to get them, rather than clap's "unrecognized subcommand".
+#[cfg(not(feature = "train"))]
+fn refuse_training_command() -> Option<std::process::ExitCode> {
+    let cmd = std::env::args().nth(1)?;
+    if !["pretrain", "train", "export", "study"].contains(&cmd.as_str()) {
+        return None;
+    }
+    eprintln!(
+        "error: `reins {cmd}` is not in this build: it is the deploy build of reins (built \
+         with --no-default-features: run, replay, eval, inspect, drive, map, curves, bench \
+         without burn). Build the full program with `cargo build --release -p trainer --bin \
+         reins` (the `train` feature is on by default)."
+    );
+    Some(std::process::ExitCode::from(2))
 }

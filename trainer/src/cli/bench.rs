@@ -57,6 +57,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
              than the project's. Measure with `cargo run --release -p trainer --bin reins -- bench` !!!!!"
         );
     }
+    #[cfg(not(feature = "train"))]
+    if a.peer || !a.no_trainer {
+        eprintln!(
+            "note: this is the deploy build of reins (no `train` feature): the trainer and \
+             peer figures need the full build (`cargo build --release -p trainer --bin reins`); \
+             measuring the runtime and the simulator only"
+        );
+        out.insert("trainer".into(), "not built (deploy build)".into());
+    }
+    #[cfg(feature = "train")]
     if a.peer {
         trainer::nn::set_threads(a.threads);
         out.insert("threads".into(), a.threads.into());
@@ -80,6 +90,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     let sps = sim::bench::sim_steps_per_second(Arc::new(map), a.sim_steps)?;
     out.insert("sim_steps_per_s".into(), sps.into());
     out.insert("sim_map".into(), map_name.into());
+    #[cfg(feature = "train")]
     if !a.no_trainer {
         trainer::nn::set_threads(a.threads);
         let updates = a.updates.unwrap_or(if a.preset == "paper" { 2 } else { 6 });
@@ -105,6 +116,7 @@ fn print_out(out: &serde_json::Map<String, serde_json::Value>, json: bool) {
     }
 }
 /// The trainer's figures, each key prefixed `trainer_` (phases flattened).
+#[cfg(feature = "train")]
 fn trainer_fields(
     b: &trainer::ppo::bench::TrainerBench,
 ) -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {

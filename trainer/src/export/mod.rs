@@ -6,6 +6,7 @@
 //! the file through `model_format::build` (which plans the arena and validates the result).
 
 pub mod float_net;
+#[cfg(feature = "train")]
 pub mod from_run;
 pub mod gptq;
 pub mod graph;

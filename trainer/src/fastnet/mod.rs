@@ -10,12 +10,18 @@
 //! Module map: `gemm` (the one matrix product, single-threaded), `layout`, `workspace`
 //! (buffers per chunk), `forward`, `backward`, `loss` (the masked PPO loss in closed form),
 //! `adam` (and its checkpoint file), `update` (chunked parallel minibatches, fixed-order sums),
-//! `encoder` (the rollout's encoder), `peer` (the figures PyTorch's peer script measures).
+//! `encoder` (the rollout's encoder), `peer` (the figures PyTorch's peer script measures),
+//! `ae` (the autoencoder pretraining's own fast path: its passes, batch norm and step).
 
 pub mod adam;
+pub mod ae;
 mod backward;
+// Its depthwise loop is compiled a second time for AVX, picked by run-time detection.
+#[allow(unsafe_code)]
 pub mod encoder;
 mod forward;
+// The one call into the gemm crate's raw-pointer API.
+#[allow(unsafe_code)]
 pub mod gemm;
 pub mod layout;
 pub mod loss;
