@@ -59,10 +59,16 @@ mod tests {
         while x < 7.0 {
             let (s, c) = sin_cos(x);
             assert!(close(s, x.sin()) && close(c, x.cos()), "sin_cos({x})");
-            assert!(close(sin(x), x.sin()) && close(cos(x), x.cos()), "sin/cos({x})");
+            assert!(
+                close(sin(x), x.sin()) && close(cos(x), x.cos()),
+                "sin/cos({x})"
+            );
             assert!(close(atan(x), x.atan()), "atan({x})");
             assert!(close(atan2(x, 1.5), x.atan2(1.5)), "atan2({x}, 1.5)");
-            assert!(close(atan2(-1.5, x), (-1.5f64).atan2(x)), "atan2(-1.5, {x})");
+            assert!(
+                close(atan2(-1.5, x), (-1.5f64).atan2(x)),
+                "atan2(-1.5, {x})"
+            );
             if x.abs() < 1.5 {
                 assert!(close(tan(x), x.tan()), "tan({x})");
             }

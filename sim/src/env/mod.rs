@@ -154,8 +154,9 @@ impl Env {
             f64::from(self.vehicle.length_m) / 2.0,
             f64::from(self.vehicle.width_m) / 2.0,
         );
-        let extent =
-            proj.offset.abs() + hw * crate::math::cos(heading_err).abs() + hl * crate::math::sin(heading_err).abs();
+        let extent = proj.offset.abs()
+            + hw * crate::math::cos(heading_err).abs()
+            + hl * crate::math::sin(heading_err).abs();
         let crossing = !proj.in_junction && extent > proj.width / 2.0;
         if crossing && !st.crossing {
             st.invasions += 1;
