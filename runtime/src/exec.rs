@@ -190,9 +190,9 @@ fn conv2d_shape(i: &Tensor, o: &Tensor, kernel: u8, stride: u8, pad: u8) -> Conv
     }
 }
 
-/// Runs `op` with the `fast` kernels, or the reference ones for `None`. Returns false when
-/// its tensors did not resolve (never for a validated file).
-pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], fast: Option<Fast>) -> bool {
+/// Runs `op` with kernels `k` (the fast ones on `f`'s path). Returns false when its tensors
+/// did not resolve (never for a validated file).
+pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels, f: Fast) -> bool {
     let io = model_format::op_io(op);
     let Some(out_t) = tensors.get(io.output as usize) else {
         return false;
@@ -215,6 +215,7 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], fast: Optio
     let i = &in_t[0];
     let o = out_t;
     let out = sp.out;
+    let fast = (k == Kernels::Fast).then_some(f);
     let Some(x) = view(ins[0], i.dtype) else {
         return false;
     };
@@ -399,19 +400,13 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], fast: Optio
                 let Ok(table) = <&[u8; 256]>::try_from(table) else {
                     return false;
                 };
-                match fast {
-                    Some(f) => f.lut(table, a, b),
-                    None => reference::lut(table, a, b),
-                }
+                crate::kernels::fast::lut(fast, table, a, b);
             }
             (In::I16(a), Some(Out::I16(b))) => {
                 if table.len() != model_format::LUT16_BYTES {
                     return false;
                 }
-                match fast {
-                    Some(f) => f.lut16(table, a, b),
-                    None => reference::lut16(table, a, b),
-                }
+                crate::kernels::fast::lut16(fast, table, a, b);
             }
             _ => return false,
         },

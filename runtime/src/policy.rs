@@ -252,10 +252,9 @@ impl<'a> Policy<'a> {
 
     fn run_ops(&mut self, from: usize, to: usize, after_op: &mut impl FnMut(usize)) {
         let slots = self.file.op_slots();
-        let fast = (self.kernels == Kernels::Fast).then_some(self.fast);
         for (i, op) in slots.iter().enumerate().take(to).skip(from) {
             if let Some(op) = op {
-                exec::run(op, self.file.tensors(), self.arena, fast);
+                exec::run(op, self.file.tensors(), self.arena, self.kernels, self.fast);
             }
             after_op(i);
         }

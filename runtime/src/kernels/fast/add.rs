@@ -12,7 +12,8 @@ use crate::quant::{mbqm, requant_i8};
 /// (2 x 256 entries, computed with the reference formula) and each element costs two
 /// lookups, a wrapping add and the output requantization. int16 (65,536 codes: no table)
 /// runs the reference formula.
-#[inline(always)]
+// Inlined into AVX2's entry on x86_64; elsewhere the calls the device's counts were taken with.
+#[cfg_attr(target_arch = "x86_64", inline(always))]
 pub(super) fn add<A: Act>(p: &AddParams, a: &[A], b: &[A], out: &mut [A]) {
     if let (Some(a8), Some(b8)) = (A::as_i8(a), A::as_i8(b)) {
         if let Some(o8) = A::as_i8_mut(out) {
@@ -22,7 +23,7 @@ pub(super) fn add<A: Act>(p: &AddParams, a: &[A], b: &[A], out: &mut [A]) {
     reference::add(p, a, b, out)
 }
 
-#[inline(always)]
+#[cfg_attr(target_arch = "x86_64", inline(always))]
 fn add_i8(p: &AddParams, a: &[i8], b: &[i8], out: &mut [i8]) {
     assert!(a.len() >= out.len() && b.len() >= out.len());
     let ls = p.left_shift.min(30);

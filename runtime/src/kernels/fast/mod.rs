@@ -14,10 +14,12 @@
 //!
 //! Each kernel body is generic over the path's instruction set (`dot::Isa`) and
 //! `#[inline(always)]` down to the inner products, so a path's kernel is one function with
-//! that path's loops inside; AVX2's entries (the `avx2` module below) are
+//! that path's loops inside; AVX2's entries (`avx2.rs`) are
 //! `#[target_feature(enable = "avx2")]`, which the inlined code then shares.
 
 mod add;
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 mod conv;
 mod depthwise;
 mod fc;
@@ -239,30 +241,41 @@ impl Fast {
     /// Elementwise int8 lookup: [`super::reference::lut`] itself (a lookup per element),
     /// compiled with AVX2 on that path.
     pub fn lut(self, table: &[u8; 256], x: &[i8], out: &mut [i8]) {
-        match self.0 {
-            #[cfg(target_arch = "x86_64")]
-            Token::Avx2(i) => {
-                // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
-                // (run time with `std`, the build's target features without): this CPU has it.
-                unsafe { avx2::lut(i, table, x, out) }
-            }
-            _ => reference::lut(table, x, out),
-        }
+        lut(Some(self), table, x, out)
     }
 
     /// Elementwise int16 lookup with interpolation: [`super::reference::lut16`] itself,
     /// compiled with AVX2 on that path (where the compiler vectorises it).
     pub fn lut16(self, table: &[u8], x: &[i16], out: &mut [i16]) {
-        match self.0 {
-            #[cfg(target_arch = "x86_64")]
-            Token::Avx2(i) => {
-                // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
-                // (run time with `std`, the build's target features without): this CPU has it.
-                unsafe { avx2::lut16(i, table, x, out) }
-            }
-            _ => reference::lut16(table, x, out),
-        }
+        lut16(Some(self), table, x, out)
     }
+}
+
+/// [`Fast::lut`] on `fast`, or the reference for `None`: one call to the reference's code
+/// except on AVX2 (so the policy's op loop keeps a single call where the paths agree).
+#[inline(always)]
+pub(crate) fn lut(fast: Option<Fast>, table: &[u8; 256], x: &[i8], out: &mut [i8]) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(Fast(Token::Avx2(i))) = fast {
+        // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
+        // (run time with `std`, the build's target features without): this CPU has it.
+        return unsafe { avx2::lut(i, table, x, out) };
+    }
+    let _ = fast;
+    reference::lut(table, x, out)
+}
+
+/// [`Fast::lut16`] on `fast`, or the reference for `None` (as [`lut`]).
+#[inline(always)]
+pub(crate) fn lut16(fast: Option<Fast>, table: &[u8], x: &[i16], out: &mut [i16]) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(Fast(Token::Avx2(i))) = fast {
+        // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
+        // (run time with `std`, the build's target features without): this CPU has it.
+        return unsafe { avx2::lut16(i, table, x, out) };
+    }
+    let _ = fast;
+    reference::lut16(table, x, out)
 }
 
 /// [`Fast::conv`] on the path [`Fast::detect`] picks.
@@ -318,99 +331,4 @@ pub fn fc_i32<A: Act>(
 /// [`Fast::add`] on the path [`Fast::detect`] picks.
 pub fn add<A: Act>(p: &AddParams, a: &[A], b: &[A], out: &mut [A]) {
     Fast::detect().add(p, a, b, out)
-}
-
-/// The AVX2 entries: each kernel body monomorphised for [`Avx2`] inside a function compiled
-/// with AVX2 enabled, into which everything below it, the AVX2 inner products included, is
-/// `#[inline(always)]` (and the compiler's own vectorisation of the loops around them uses
-/// AVX2 too).
-#[cfg(target_arch = "x86_64")]
-mod avx2 {
-    use super::{Act, AddParams, Avx2, ChannelQuant, ConvShape, OutQuant};
-    use crate::kernels::reference;
-
-    /// # Safety
-    /// The CPU must have AVX2 (the caller holds an [`Avx2`]).
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn conv<A: Act, B: Act>(
-        i: Avx2,
-        s: &ConvShape,
-        x: &[A],
-        w: &[i8],
-        q: &ChannelQuant<'_>,
-        oq: &OutQuant,
-        out: &mut [B],
-    ) {
-        super::conv::conv_x86(i, s, x, w, q, oq, out)
-    }
-
-    /// # Safety
-    /// The CPU must have AVX2 (the caller holds an [`Avx2`]).
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn depthwise<A: Act, B: Act>(
-        i: Avx2,
-        s: &ConvShape,
-        x: &[A],
-        w: &[i8],
-        q: &ChannelQuant<'_>,
-        oq: &OutQuant,
-        out: &mut [B],
-    ) {
-        super::depthwise::depthwise(i, s, x, w, q, oq, out)
-    }
-
-    /// # Safety
-    /// The CPU must have AVX2 (the caller holds an [`Avx2`]).
-    #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn fc<A: Act, B: Act>(
-        i: Avx2,
-        n: usize,
-        cout: usize,
-        x: &[A],
-        w: &[i8],
-        q: &ChannelQuant<'_>,
-        oq: &OutQuant,
-        out: &mut [B],
-    ) {
-        super::fc::fc(i, n, cout, x, w, q, oq, out)
-    }
-
-    /// # Safety
-    /// The CPU must have AVX2 (the caller holds an [`Avx2`]).
-    #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn fc_i32<A: Act>(
-        i: Avx2,
-        n: usize,
-        cout: usize,
-        x: &[A],
-        w: &[i8],
-        q: &ChannelQuant<'_>,
-        in_zp: i32,
-        out: &mut [u8],
-    ) {
-        super::fc::fc_i32(i, n, cout, x, w, q, in_zp, out)
-    }
-
-    /// # Safety
-    /// The CPU must have AVX2 (the caller holds an [`Avx2`]).
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn add<A: Act>(_: Avx2, p: &AddParams, a: &[A], b: &[A], out: &mut [A]) {
-        super::add::add(p, a, b, out)
-    }
-
-    /// # Safety
-    /// The CPU must have AVX2 (the caller holds an [`Avx2`]).
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn lut(_: Avx2, table: &[u8; 256], x: &[i8], out: &mut [i8]) {
-        reference::lut(table, x, out)
-    }
-
-    /// # Safety
-    /// The CPU must have AVX2 (the caller holds an [`Avx2`]).
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn lut16(_: Avx2, table: &[u8], x: &[i16], out: &mut [i16]) {
-        reference::lut16(table, x, out)
-    }
 }
