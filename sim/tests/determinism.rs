@@ -17,7 +17,7 @@ use std::sync::Arc;
 
 use sim::{Command, Env, EnvConfig, Map, Step, VehicleParams};
 
-const PINNED: u64 = 0x51e2_7a0a_0281_0467;
+const PINNED: u64 = 0x6109_7130_7254_0cae;
 
 struct Fnv(u64);
 impl Fnv {

@@ -19,8 +19,8 @@ fn default_map_has_roads_junctions_and_a_raster() {
         .collect();
     assert_eq!(
         junction_roads.len(),
-        18,
-        "three T-junctions of six connectors each"
+        3 * 6 + 5 * 6 + 3 * 12,
+        "eight T-junctions of six connectors each, three crossings of twelve"
     );
     let r = m.raster();
     // Middle road (x = 0, heading north): lanes either side of the centre line,

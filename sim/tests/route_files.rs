@@ -2,10 +2,9 @@
 //! lane graph: the training route A turns at junctions both ways and crosses
 //! one straight, never drives a road twice, and each of its quarters B1..B4
 //! turns at a junction; the test routes keep off A's roads and are what their
-//! category says; the reference driver completes every route.
-//!
-//! A map whose junctions cannot hold A's junction passes (the default map)
-//! is held to the most they allow instead; see [`Rules::for_map`].
+//! category says; the reference driver completes every route. Every map is
+//! held to the same rules, the default map included (its district of eight
+//! junctions exists for them).
 mod common;
 
 use std::collections::BTreeSet;
@@ -24,54 +23,6 @@ const A_LEN_M: (f64, f64) = (700.0, 1400.0);
 const MIN_TEST_ROUTES: usize = 8;
 const MAX_DEV_M: f64 = 0.3;
 const STRAIGHT_MAX_DEG: f64 = 30.0;
-
-/// What route A and the test routes of one map must meet.
-#[derive(Debug)]
-struct Rules {
-    left: usize,
-    right: usize,
-    straight: usize,
-    /// Left and right junction turns together.
-    turns: usize,
-    /// Quarters B1..B4 with a junction turn.
-    quarters: usize,
-    /// Test routes keep off A's roads (else only off A's lanes).
-    off_a_roads: bool,
-    /// The most junction passes the map allows A.
-    max_passes: usize,
-}
-
-impl Rules {
-    /// The full rules, unless the map cannot hold seven junction passes for
-    /// a route that never drives a road twice. Then A must turn at as many
-    /// junctions as the map allows, both ways, with a turn in as many
-    /// quarters as it has turns; and as such an A takes nearly every road of
-    /// so small a map, test routes only keep off its lanes.
-    fn for_map(map: &Map) -> Rules {
-        let max_passes = sim::junction::max_junction_passes(map);
-        if max_passes >= A_LEFT + A_RIGHT + A_STRAIGHT {
-            Rules {
-                left: A_LEFT,
-                right: A_RIGHT,
-                straight: A_STRAIGHT,
-                turns: A_LEFT + A_RIGHT,
-                quarters: 4,
-                off_a_roads: true,
-                max_passes,
-            }
-        } else {
-            Rules {
-                left: 1,
-                right: 1,
-                straight: 0,
-                turns: max_passes,
-                quarters: max_passes.min(4),
-                off_a_roads: false,
-                max_passes,
-            }
-        }
-    }
-}
 
 fn count(r: &Route, t: Turn) -> usize {
     r.junctions().iter().filter(|j| j.turn == t).count()
@@ -113,7 +64,6 @@ fn turns_of(r: &Route) -> String {
 
 /// Every rule `file`'s routes break, as "file: route X: expected ..., found ...".
 fn violations(file: &str, map: &Arc<Map>, routes: &RouteSet) -> Vec<String> {
-    let rules = Rules::for_map(map);
     let mut out = Vec::new();
     let mut fail = |route: &str, what: String| out.push(format!("{file}: route {route}: {what}"));
     let Some(a) = routes.get("A") else {
@@ -154,31 +104,12 @@ fn violations(file: &str, map: &Arc<Map>, routes: &RouteSet) -> Vec<String> {
         count(a, Turn::Right),
         count(a, Turn::Straight),
     );
-    if left < rules.left
-        || right < rules.right
-        || straight < rules.straight
-        || left + right < rules.turns
-    {
+    if left < A_LEFT || right < A_RIGHT || straight < A_STRAIGHT {
         fail(
             "A",
             format!(
-                "expected at least {} left, {} right ({} in all) and {} straight junction passes, found {left}, {right} and {straight}: {}",
-                rules.left,
-                rules.right,
-                rules.turns,
-                rules.straight,
+                "expected at least {A_LEFT} left, {A_RIGHT} right and {A_STRAIGHT} straight junction passes, found {left}, {right} and {straight}: {}",
                 turns_of(a)
-            ),
-        );
-    }
-    // The reduced rules stand on this bound; a route beyond it would show it wrong.
-    if left + right + straight > rules.max_passes {
-        fail(
-            "A",
-            format!(
-                "expected at most {} junction passes (the map's junction arms), found {}",
-                rules.max_passes,
-                left + right + straight
             ),
         );
     }
@@ -195,7 +126,7 @@ fn violations(file: &str, map: &Arc<Map>, routes: &RouteSet) -> Vec<String> {
             Some(r) => {
                 if junction_turns(r) > 0 {
                     quarters += 1;
-                } else if rules.quarters == 4 {
+                } else {
                     fail(
                         b,
                         format!("expected a junction turn, found {}", turns_of(r)),
@@ -204,13 +135,10 @@ fn violations(file: &str, map: &Arc<Map>, routes: &RouteSet) -> Vec<String> {
             }
         }
     }
-    if quarters < rules.quarters {
+    if quarters < 4 {
         fail(
             "B1..B4",
-            format!(
-                "expected a junction turn in {} of them, found {quarters}",
-                rules.quarters
-            ),
+            format!("expected a junction turn in 4 of them, found {quarters}"),
         );
     }
 
@@ -238,14 +166,12 @@ fn violations(file: &str, map: &Arc<Map>, routes: &RouteSet) -> Vec<String> {
     }
     for r in &tests {
         let n = &r.name;
-        if rules.off_a_roads {
-            let shared: Vec<&str> = non_junction_roads(map, r)
-                .intersection(&a_roads)
-                .copied()
-                .collect();
-            if !shared.is_empty() {
-                fail(n, format!("expected no road of A, found roads {shared:?}"));
-            }
+        let shared: Vec<&str> = non_junction_roads(map, r)
+            .intersection(&a_roads)
+            .copied()
+            .collect();
+        if !shared.is_empty() {
+            fail(n, format!("expected no road of A, found roads {shared:?}"));
         }
         let shared: Vec<String> = r
             .lanes
@@ -337,7 +263,7 @@ fn every_map_with_a_route_file_is_checked() {
 
 #[test]
 fn the_rules_catch_a_route_a_that_goes_straight_through() {
-    // The old default A: round the loop, straight through J3 and J2.
+    // The west loop's old A: round it, straight through J3 and J2.
     let map = Arc::new(Map::default_map());
     let toml = r#"
 [[route]]
@@ -353,7 +279,7 @@ path = ["12:-1", "11:1"]
     let routes = RouteSet::from_str(toml, std::path::Path::new("x.toml"), &map).unwrap();
     let v = violations("x.toml", &map, &routes).join("\n");
     for expected in [
-        "route A: expected at least 1 left, 1 right (3 in all)",
+        "route A: expected at least 3 left, 3 right and 1 straight junction passes",
         "route B1: expected a quarter of A",
         "expected at least 8 test routes, found 1",
         "route D: Straight: expected no junction turn",

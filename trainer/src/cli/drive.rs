@@ -22,7 +22,7 @@ pub struct Args {
     /// A routes TOML for the map (default: the one shipped in fixtures/routes/<map>.toml).
     #[arg(long)]
     pub routes: Option<PathBuf>,
-    /// Print one JSON array of {route, category, success, steps, lane_dev_m, collisions}.
+    /// Print one JSON array of {route, category, length_m, success, steps, lane_dev_m, collisions}.
     #[arg(long)]
     pub json: bool,
     /// Write every BEV frame as PNG: DIR/<route>/<step>.png.
@@ -95,15 +95,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         if let Some(e) = frame_err {
             return Err(e.into());
         }
-        reports.push(rep);
+        reports.push((route.length_m(), rep));
     }
     if a.json {
         let rows: Vec<serde_json::Value> = reports
             .iter()
-            .map(|r| {
+            .map(|(len, r)| {
                 serde_json::json!({
                     "route": r.route,
                     "category": r.category.name(),
+                    "length_m": len,
                     "success": r.success,
                     "steps": r.steps,
                     "lane_dev_m": r.lane_dev_m,
@@ -115,14 +116,22 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     } else {
         println!("map {}", map.name());
         println!(
-            "{:<6} {:<16} {:>7} {:>6} {:>11} {:>10} {:>9}  end",
-            "route", "category", "success", "steps", "lane_dev_m", "collisions", "invasions"
+            "{:<6} {:<16} {:>8} {:>7} {:>6} {:>11} {:>10} {:>9}  end",
+            "route",
+            "category",
+            "length_m",
+            "success",
+            "steps",
+            "lane_dev_m",
+            "collisions",
+            "invasions"
         );
-        for r in &reports {
+        for (len, r) in &reports {
             println!(
-                "{:<6} {:<16} {:>7} {:>6} {:>11.3} {:>10} {:>9}  {}",
+                "{:<6} {:<16} {:>8.0} {:>7} {:>6} {:>11.3} {:>10} {:>9}  {}",
                 r.route,
                 r.category.name(),
+                len,
                 if r.success { "yes" } else { "no" },
                 r.steps,
                 r.lane_dev_m,
@@ -131,10 +140,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
                 r.termination
             );
         }
-        let ok = reports.iter().filter(|r| r.success).count();
+        let ok = reports.iter().filter(|(_, r)| r.success).count();
         println!("{ok}/{} routes reached the goal", reports.len());
     }
-    Ok(if reports.iter().all(|r| r.success) {
+    Ok(if reports.iter().all(|(_, r)| r.success) {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
