@@ -191,11 +191,13 @@ fn reconstructions_loss_gradients_and_running_statistics_match_burn() {
                 continue;
             }
             let err = rel_err(f, b);
-            assert!(
-                err <= 1e-3,
-                "{what} {}: gradient differs by {err:e}",
-                e.name
-            );
+            // f32 sums in burn's order against ours. Batch norm's backward pass subtracts
+            // two nearly equal means; with the tiny preset's few values a channel that
+            // cancellation grows the rounding to about 6e-3 below the decoder's last
+            // blocks (seen in a release build), where the small preset stays under 1e-5.
+            // A wrong gradient is off by order 1.
+            let tol = if arch.preset == "tiny" { 1e-2 } else { 1e-4 };
+            assert!(err <= tol, "{what} {}: gradient differs by {err:e}", e.name);
         }
         assert!(
             zeros * 4 < params.len(),
