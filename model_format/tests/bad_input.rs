@@ -2,6 +2,11 @@
 //!
 //! Uses the golden file (`fixtures/golden/tiny-rel-0.5.rpol`, regenerate with
 //! `REINS_REGENERATE=1 cargo test -p trainer --test golden`) and a minimal hand-built graph.
+//!
+//! Under Miri (`cargo +nightly miri test -p model_format`, in CI) the decoder's tests run:
+//! the golden file's cuts and flips that parse it a few times, and random bytes. Those that
+//! encode the hand-built graph (a 49 KB weight blob, 25-60 s each there) or sweep every
+//! prefix and bit of the golden file are left to the normal run.
 
 mod common;
 
@@ -85,6 +90,7 @@ fn mini_file() -> (Vec<u8>, Header<'static>, Vec<Tensor>) {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn mini_graph_round_trips_with_planned_arena_and_macs() {
     let (bytes, h, _) = mini_file();
     let f = PolicyFile::parse(&bytes).unwrap();
@@ -95,6 +101,10 @@ fn mini_graph_round_trips_with_planned_arena_and_macs() {
 }
 
 #[test]
+#[cfg_attr(
+    miri,
+    ignore = "tens of thousands of whole-file parses: hours under Miri"
+)]
 fn every_truncation_of_the_golden_file_is_refused() {
     for n in 0..GOLDEN.len() {
         let e = PolicyFile::parse(&GOLDEN[..n]).unwrap_err();
@@ -133,6 +143,10 @@ fn a_golden_file_cut_in_half_reports_truncation_with_the_numbers() {
 }
 
 #[test]
+#[cfg_attr(
+    miri,
+    ignore = "tens of thousands of whole-file parses: hours under Miri"
+)]
 fn every_single_bit_flip_of_the_golden_file_is_refused() {
     let mut b = GOLDEN.to_vec();
     for i in 0..b.len() {
@@ -190,6 +204,7 @@ fn version_1_file_is_refused_with_a_re_export_hint() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn blob_length_pointing_past_the_end_is_malformed() {
     // The last op's last blob is the value head's shift (1 byte): its varint length byte sits
     // just before it. Claim 100 bytes instead and reseal the CRC.
@@ -208,6 +223,7 @@ fn blob_length_pointing_past_the_end_is_malformed() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn shape_inconsistent_with_blob_is_refused() {
     let m = Mini::new();
     let mut ops = m.ops();
@@ -229,6 +245,7 @@ fn shape_inconsistent_with_blob_is_refused() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn arena_smaller_than_the_plan_is_refused() {
     let (_, h, tensors) = mini_file();
     let m = Mini::new();
@@ -244,6 +261,7 @@ fn arena_smaller_than_the_plan_is_refused() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn overlapping_live_tensors_are_refused() {
     let (_, h, mut tensors) = mini_file();
     // Put the latent on top of the frame: both live during op 0.
@@ -257,6 +275,7 @@ fn overlapping_live_tensors_are_refused() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn wrong_mac_count_is_refused() {
     let (_, h, tensors) = mini_file();
     let m = Mini::new();
@@ -272,6 +291,7 @@ fn wrong_mac_count_is_refused() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn observation_feature_bits_this_version_does_not_define_are_refused() {
     let (_, h, tensors) = mini_file();
     let m = Mini::new();
@@ -300,6 +320,7 @@ fn observation_feature_bits_this_version_does_not_define_are_refused() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn encoder_reading_scalars_is_refused() {
     let (_, h, tensors) = mini_file();
     let m = Mini::new();
@@ -312,7 +333,8 @@ fn encoder_reading_scalars_is_refused() {
 #[test]
 fn random_bytes_never_panic() {
     use proptest::prelude::*;
-    proptest!(|(data in proptest::collection::vec(any::<u8>(), 0..512))| {
+    let cases = if cfg!(miri) { 8 } else { 256 };
+    proptest!(ProptestConfig::with_cases(cases), |(data in proptest::collection::vec(any::<u8>(), 0..512))| {
         let _ = PolicyFile::parse(&data);
         let mut v = b"RPOL\x01\x00".to_vec();
         v.extend_from_slice(&(data.len() as u32).to_le_bytes());

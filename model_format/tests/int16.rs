@@ -91,6 +91,7 @@ fn build_with(
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn an_int16_graph_validates_with_even_offsets_and_two_bytes_per_element() {
     let bytes = build_with(|_, _| {}).expect("the int16 graph builds");
     let f = PolicyFile::parse(&bytes).unwrap();
@@ -104,6 +105,7 @@ fn an_int16_graph_validates_with_even_offsets_and_two_bytes_per_element() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn int16_tensor_with_a_zero_point_is_refused() {
     let e = build_with(|ts, _| ts[6].zero_point = 3).unwrap_err();
     assert!(
@@ -113,6 +115,7 @@ fn int16_tensor_with_a_zero_point_is_refused() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn int16_lookup_table_of_the_int8_length_is_refused() {
     static SHORT: [u8; 256] = [0; 256];
     let e = build_with(|_, os| {
@@ -135,6 +138,7 @@ fn int16_lookup_table_of_the_int8_length_is_refused() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn lut_between_int8_and_int16_is_refused() {
     let e = build_with(|ts, _| {
         ts[7].dtype = DType::I8;
@@ -152,6 +156,7 @@ fn lut_between_int8_and_int16_is_refused() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn int8_clamp_bounds_beyond_int8_are_refused() {
     // Output 6 made int8: the int16 ReLU clamp [0, 32767] no longer fits it.
     let e = build_with(|ts, _| ts[6].dtype = DType::I8).unwrap_err();
@@ -166,6 +171,7 @@ fn int8_clamp_bounds_beyond_int8_are_refused() {
 }
 
 #[test]
+#[cfg_attr(miri, ignore = "encodes a 64x64x3 graph: minutes under Miri")]
 fn history_of_another_type_than_the_latent_is_refused() {
     let e = build_with(|ts, _| {
         ts[2].dtype = DType::I8;

@@ -1,9 +1,6 @@
 //! Kernel throughput, reference vs the fast kernels on every path this CPU has (portable,
 //! SSE2, AVX2 on x86_64), on the paper network's hottest shapes:
 //! `cargo bench -p runtime --bench kernels`.
-#[path = "../src/testgraph.rs"]
-#[allow(dead_code, unused_imports)]
-mod testgraph;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use runtime::kernels::fast::Fast;

@@ -3,9 +3,6 @@
 //! on the tiny test graph, with the fast kernels on every path this CPU has and the
 //! reference ones: `cargo bench -p runtime --bench step`. For the p50/p99/max
 //! distribution `reins bench --json` reports, see trainer's `cli/bench_runtime.rs`.
-#[path = "../src/testgraph.rs"]
-#[allow(dead_code, unused_imports)]
-mod testgraph;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use runtime::actions::ActionConfig;

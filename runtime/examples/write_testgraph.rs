@@ -1,10 +1,7 @@
-//! Writes a random-weight test policy file (see `runtime::testgraph`):
+//! Writes a random-weight test policy file (see the `testgraph` crate, runtime/testgraph):
 //! `cargo run -p runtime --example write_testgraph -- tiny|paper|tiny16|paper16 CONFIG OUT.rpol [SEED]`
 //! (`*16`: int16 activations).
 //! The paper-like file stands in for the exporter's paper-architecture file in timings.
-#[path = "../src/testgraph.rs"]
-#[allow(dead_code, unused_imports)]
-mod testgraph;
 
 use runtime::actions::ActionConfig;
 

@@ -31,9 +31,6 @@ extern crate std;
 #[cfg(target_endian = "big")]
 compile_error!("the reins runtime supports little-endian targets only");
 
-// Lets `testgraph` say `runtime::...`, so the same file also compiles inside test crates.
-extern crate self as runtime;
-
 pub mod actions;
 mod decision;
 mod error;
@@ -41,8 +38,6 @@ mod exec;
 pub mod kernels;
 mod policy;
 pub mod quant;
-#[cfg(feature = "testgraph")]
-pub mod testgraph;
 
 pub use decision::Decision;
 pub use error::Error;

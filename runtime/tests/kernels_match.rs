@@ -100,6 +100,9 @@ fn out_quant_of<A: Act, B: Act>(rng: &mut Rng) -> OutQuant {
     }
 }
 
+/// Run under Miri (`cargo +nightly miri test -p runtime --test kernels_match`, in CI).
+const MIRI: bool = cfg!(miri);
+
 /// A convolution case: geometry from proptest, contents from a seed.
 #[derive(Debug, Clone)]
 struct Conv {
@@ -108,10 +111,13 @@ struct Conv {
 }
 
 fn conv_case(depthwise: bool, one_d: bool) -> impl Strategy<Value = Conv> {
+    // Under Miri, which checks memory accesses at thousands of times the cost, maps small
+    // enough for seconds a case, still past one SIMD block of channels.
+    let (hw, c) = if MIRI { (5, 20) } else { (10, 40) };
     (
-        1usize..10,
-        1usize..10,
-        1usize..40,
+        1usize..hw,
+        1usize..hw,
+        1usize..c,
         1usize..24,
         prop::sample::select(vec![1usize, 2, 3, 5]),
         1usize..4,
@@ -193,8 +199,8 @@ struct Fc {
 fn fc_case() -> impl Strategy<Value = Fc> {
     // Up to past CHUNK (512 inputs) and ACC (256 outputs), so both blockings are crossed.
     (
-        prop_oneof![1usize..40, 500usize..1100],
-        prop_oneof![1usize..20, 250usize..270],
+        prop_oneof![1usize..40, 500usize..if MIRI { 530 } else { 1100 }],
+        prop_oneof![1usize..20, 250usize..if MIRI { 258 } else { 270 }],
         any::<u64>(),
     )
         .prop_map(|(n, cout, seed)| Fc { n, cout, seed })
@@ -293,7 +299,8 @@ fn run_add<A: Act>(c: &Add, k: Option<Fast>) -> Vec<A> {
 macro_rules! same_bits {
     ($($name:ident: $strategy:expr => |$case:ident, $k:ident| $run:expr;)*) => {
         proptest! {
-            #![proptest_config(ProptestConfig::with_cases(160))]
+            // A handful under Miri, which checks the memory accesses rather than the arithmetic.
+            #![proptest_config(ProptestConfig::with_cases(if MIRI { 2 } else { 160 }))]
             $(
                 #[test]
                 fn $name($case in $strategy) {
@@ -344,6 +351,10 @@ fn assert_conv_paths_match(c: &Conv, dw: bool) {
 
 /// Wide channels (past the depthwise block of 64) and a pointwise layer with many inputs.
 #[test]
+#[cfg_attr(
+    miri,
+    ignore = "minutes under Miri; the property tests cover the same code on smaller maps"
+)]
 fn wide_channels_match() {
     for (seed, dw, cin, cout) in [
         (1u64, true, 140usize, 140usize),

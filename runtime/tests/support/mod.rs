@@ -1,9 +1,8 @@
-//! Shared test support: the random-weight graphs of `runtime::testgraph`, compiled into
-//! the test crate by path, and the kernel paths to test.
+//! Shared test support: the random-weight graphs (the `testgraph` crate) and the kernel
+//! paths to test.
 #![allow(dead_code, unused_imports)]
 
-#[path = "../../src/testgraph.rs"]
-pub mod testgraph;
+pub use testgraph;
 
 use std::io::Write;
 

@@ -1,5 +1,6 @@
-//! Random-weight policy files for tests, benches and the embedded fixture (feature
-//! `testgraph`, std only; test crates include this file by path).
+//! Random-weight policy files for the runtime's tests, benches and the embedded fixture: a
+//! std crate beside the no_std runtime, which takes it as a dev-dependency only, so nothing
+//! of it can reach the device.
 //!
 //! [`tiny`] uses every op kind once on small tensors; [`paper_like`] has the shape and cost of
 //! the paper's network (SPEC §3: MobileNetV3-style encoder to 80x4x4, Dense 512, two Conv1d
@@ -8,15 +9,9 @@
 //! fixed-seed generator and are scaled so activations stay spread over the int8 range
 //! rather than saturating, so the timing and the bits exercise realistic values.
 
-extern crate std;
-use std::vec::Vec;
-
 use model_format::{ActionSpaceSpec, DType, Header, IoSpec, ObservationSpec, Provenance};
 use runtime::actions::{ActionConfig, THROTTLE_MILLI};
 
-// The builder lives in its own file; `path` keeps it found when test crates include this
-// file by path.
-#[path = "testgraph_builder.rs"]
 mod builder;
 pub use builder::{relu, relu_of, Graph, Rng};
 

@@ -1,8 +1,5 @@
-//! The graph builder behind `testgraph`: a fixed-seed generator, owned blobs, and [`Graph`],
+//! The graph builder behind the test graphs: a fixed-seed generator, owned blobs, and [`Graph`],
 //! which adds ops with quantization chosen so activations keep a useful spread.
-
-extern crate std;
-use std::vec::Vec;
 
 use model_format::{Clamp, DType, Header, Op, Requant, Tensor, Weights, MAX_CONCAT};
 use runtime::quant::quantize_multiplier;
