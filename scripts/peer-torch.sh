@@ -2,7 +2,8 @@
 # The PyTorch peer, measured in the same run as reins: the paper preset's PPO minibatch of
 # 256 (forward + backward + norm clip + Adam on cached latents) and the frozen encoder's
 # forward at batch 1, 8 and 64, each in PyTorch (CPU, ../shared/peers/torch_head.py) and in
-# reins (`reins bench --peer`), alternating rounds; prints both and the ratio.
+# reins (`reins bench --peer`), alternating rounds; prints both and the ratio, and last the
+# deployed step (the integer runtime, the kernel path it chose) against PyTorch's float step.
 #   bash scripts/peer-torch.sh            # 3 rounds, 2 threads each
 #   ROUNDS=5 THREADS=1 bash scripts/peer-torch.sh
 # PyTorch goes into a virtual environment (target/peer-torch-venv, about 4 minutes the first
@@ -42,5 +43,12 @@ for k in ["head_minibatch256_ms", "encoder_fwd_b1_ms", "encoder_fwd_b8_ms",
     tv = statistics.median(x[k] for x in t)
     sv = statistics.median(x["peer_" + k] for x in s)
     print(f"{k:<26}{tv:>10.3f}{sv:>10.3f}{tv / sv:>17.2f}x")
+# The deployed step: reins' integer runtime on the paper file (int16 activations) against the
+# same PyTorch float step (one new frame encoded, four latents stacked, the head).
+tv = statistics.median(x["policy_step_b1_ms"] for x in t)
+sv = statistics.median(x["runtime_step_us_p50"] for x in s) / 1e3
+path = s[0].get("runtime_kernel_path", "?")
+print(f"{'runtime_step_b1_ms':<26}{tv:>10.3f}{sv:>10.3f}{tv / sv:>17.2f}x  "
+      f"(integer runtime, {path} kernels, p50)")
 PY
 rm -rf "$OUT"

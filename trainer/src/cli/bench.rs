@@ -35,7 +35,8 @@ pub struct Args {
     pub threads: usize,
     /// Only the figures of the PyTorch peer (../shared/peers/torch_head.py) on the paper
     /// network's fast path: minibatch of 256, encoder forward at batch 1/8/64, one policy
-    /// step. `scripts/peer-torch.sh` runs both and prints the ratio.
+    /// step in float, and the integer runtime's step on the paper file. `scripts/peer-torch.sh`
+    /// runs both and prints the ratios.
     #[arg(long)]
     pub peer: bool,
 }
@@ -73,6 +74,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         for (k, v) in trainer::fastnet::peer::peer_figures() {
             out.insert(k, v.into());
         }
+        // The deployed step beside the float one: the integer runtime on the paper file.
+        let policy = trainer::golden::paper_policy(model_format::DType::I16)?;
+        let rb = super::bench_runtime::runtime_bench(&policy, a.runtime_steps)?;
+        out.extend(rb.json_fields());
         print_out(&out, a.json);
         return Ok(ExitCode::SUCCESS);
     }
