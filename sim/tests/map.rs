@@ -37,6 +37,15 @@ fn default_map_has_roads_junctions_and_a_raster() {
 }
 
 #[test]
+fn junction_pass_bound_counts_half_the_arms_of_every_junction() {
+    // Default map: eight T-junctions (one pass each) and three crossings (two each).
+    assert_eq!(
+        sim::junction::max_junction_passes(&Map::default_map()),
+        8 + 3 * 2
+    );
+}
+
+#[test]
 fn town07_loads_from_shared_maps() {
     let m = common::town07();
     assert_eq!(m.name(), "town07");
