@@ -1,7 +1,6 @@
 //! Writing a policy file (needs `alloc`). Every file written is parsed back before it is
 //! returned, so nothing this module emits can be refused by the runtime.
 
-extern crate alloc;
 use alloc::vec::Vec;
 
 use crate::check::check_op;

@@ -7,17 +7,23 @@
 //!
 //! Principal types: [`PolicyFile`] (zero-copy decoding plus validation of everything a runtime
 //! will index), [`Header`], [`Tensor`], [`Op`], and [`FormatError`]. With the `alloc` feature,
-//! [`build`] plans the arena, counts MACs and writes a file. This crate does no arithmetic on
+//! [`build`] plans the arena, counts MACs and writes a file, and [`owned`] holds ops with
+//! owned blobs and lays out lookup tables for whoever builds one. This crate does no arithmetic on
 //! the network: it describes and checks; `runtime` computes.
 #![cfg_attr(not(feature = "std"), no_std)]
 // The decoder is zero-copy through safe slices alone: no unsafe anywhere in it.
 #![forbid(unsafe_code)]
+
+#[cfg(feature = "alloc")]
+extern crate alloc;
 
 mod check;
 mod decode;
 #[cfg(feature = "alloc")]
 mod encode;
 mod error;
+#[cfg(feature = "alloc")]
+pub mod owned;
 mod plan;
 mod types;
 

@@ -7,7 +7,7 @@
 //! ```
 use runtime::Policy;
 use sim::{Command, Env, EnvConfig};
-use trainer::calib::{argmax_valid, push_latent};
+use trainer::calib::{FloatPolicy, Rules};
 use trainer::eval::TEST_ROUTES;
 use trainer::export::from_run::load_float_net;
 
@@ -16,6 +16,10 @@ fn main() {
     let run = std::path::PathBuf::from(&args[1]);
     let (spec, net, _) = load_float_net(&run).unwrap();
     let config = spec.action_config().unwrap();
+    let rules = Rules {
+        config,
+        standstill: spec.standstill_throttle,
+    };
     let (map, routes) = trainer::sim_env::load_map(spec.map.as_deref()).unwrap();
     let cfg = EnvConfig {
         start_noise: false,
@@ -23,18 +27,15 @@ fn main() {
     };
     let mut env = Env::new(map, sim::VehicleParams::default(), cfg);
     let policy = args.get(2).map(|p| std::fs::read(p).unwrap());
-    let stack = net.arch.stack as usize;
     for name in TEST_ROUTES {
         let route = routes.get(name).unwrap();
-        // Float: the most probable valid action, as calibration rollouts choose.
+        // Float: the most probable valid action, as calibration rollouts choose, masked by
+        // the rules the run trained with.
         let mut obs = env.reset(route, 0);
-        let (mut state, mut hist, mut steps) = (config.initial_state(), Vec::new(), 0);
+        let mut p = FloatPolicy::new(&net, rules);
+        let mut steps = 0;
         let float = loop {
-            push_latent(&mut hist, net.encode(&obs.frame[..]), stack);
-            let (logits, _) = net.head(&hist, &obs.scalars);
-            let a = argmax_valid(&logits, config.mask(state).as_slice());
-            let (d, next) = config.apply(state, a);
-            state = next;
+            let d = p.step(&obs.frame[..], &obs.scalars).command;
             let s = env.step(Command {
                 steer: d.steer(),
                 throttle: d.throttle(),

@@ -7,10 +7,11 @@
 //! cargo run --release -p trainer --example quant_sensitivity -- RUN [minmax|mse] [per-tensor]
 //! LEVELS=4095 cargo run ...   # simulate 12-bit activations (default 255: int8)
 //! ```
-use trainer::calib::{argmax_valid, push_latent};
+use trainer::calib::FloatPolicy;
 use trainer::export::calibrate_with;
 use trainer::export::from_run::{collect, load_float_net, top2_gap, CALIB_SEED, HOLDOUT_SEED};
 use trainer::export::ranges::RangeMethod;
+use trainer::export::topology::Site;
 
 fn main() {
     let run = std::path::PathBuf::from(std::env::args().nth(1).unwrap());
@@ -26,16 +27,15 @@ fn main() {
         RangeMethod::Mse
     };
     let ranges = calibrate_with(&net, &calib, method);
-    let stack = net.arch.stack as usize;
-    let flips = |only: Option<&str>| {
-        let mut fq = |name: &str, v: &mut [f32]| {
-            if name == "logits" || name == "value" || name == "scalars" {
+    let flips = |only: Option<Site>| {
+        let mut fq = |site: Site, v: &mut [f32]| {
+            if matches!(site, Site::Logits | Site::Value | Site::Scalars) {
                 return;
             }
-            if only.is_some_and(|o| o != name) {
+            if only.is_some_and(|o| o != site) {
                 return;
             }
-            let (lo, hi) = ranges[name];
+            let (lo, hi) = ranges[&site];
             let levels: f32 = std::env::var("LEVELS")
                 .ok()
                 .and_then(|l| l.parse().ok())
@@ -48,17 +48,15 @@ fn main() {
         };
         let mut n = 0;
         for ep in &held {
-            let mut state = config.initial_state();
-            let (mut hf, mut hq) = (Vec::new(), Vec::new());
+            // The fake-quantized policy follows the float one's steering state.
+            let (mut pf, mut pq) = (
+                FloatPolicy::new(&net, config),
+                FloatPolicy::new(&net, config),
+            );
             for (frame, sc) in &ep.steps {
-                push_latent(&mut hf, net.encode(&frame[..]), stack);
-                push_latent(&mut hq, net.encode_probed(&frame[..], &mut fq), stack);
-                let (lf, _) = net.head(&hf, sc);
-                let (lq, _) = net.head_probed(&hq, sc, &mut fq);
-                let mask = config.mask(state);
-                let fa = argmax_valid(&lf, mask.as_slice());
-                n += (fa != argmax_valid(&lq, mask.as_slice())) as usize;
-                state = config.apply(state, fa).1;
+                pq.set_steer_state(pf.steer_state());
+                let fa = pf.step(&frame[..], sc).action;
+                n += (fa != pq.step_probed(&frame[..], sc, &mut fq).action) as usize;
             }
         }
         n
@@ -70,15 +68,10 @@ fn main() {
     );
     let mut margins = Vec::new();
     for ep in &held {
-        let mut state = config.initial_state();
-        let mut hf = Vec::new();
+        let mut p = FloatPolicy::new(&net, config);
         for (frame, sc) in &ep.steps {
-            push_latent(&mut hf, net.encode(&frame[..]), stack);
-            let (lf, _) = net.head(&hf, sc);
-            let mask = config.mask(state);
-            let fa = argmax_valid(&lf, mask.as_slice());
-            margins.push(top2_gap(&lf, mask.as_slice()));
-            state = config.apply(state, fa).1;
+            let d = p.step(&frame[..], sc);
+            margins.push(top2_gap(&d.logits, d.mask.as_slice()));
         }
     }
     for d in [0.01f32, 0.02, 0.05, 0.1, 0.2] {
@@ -90,10 +83,11 @@ fn main() {
     if std::env::args().nth(3).is_none() {
         return;
     }
-    for (name, (lo, hi)) in &ranges {
+    for (site, (lo, hi)) in &ranges {
         println!(
-            "{name:16} range [{lo:9.3}, {hi:9.3}]  flips {}",
-            flips(Some(name))
+            "{:16} range [{lo:9.3}, {hi:9.3}]  flips {}",
+            site.to_string(),
+            flips(Some(*site))
         );
     }
 }

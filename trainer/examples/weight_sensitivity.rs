@@ -8,14 +8,15 @@
 //! ```text
 //! cargo run --release -p trainer --example weight_sensitivity -- RUN [per-layer]
 //! ```
-use trainer::calib::{argmax_valid, push_latent};
+use trainer::calib::FloatPolicy;
 use trainer::export::float_net::FloatNet;
 use trainer::export::from_run::{collect, load_float_net, CALIB_SEED, HOLDOUT_SEED};
 use trainer::export::gptq::{dequantize_into, dequantized, for_each_layer, round_all, Rounded};
 use trainer::export::quant::quantize_weights;
+use trainer::export::topology::Site;
 
 /// `net` with the layers `only` names (all when `None`) rounded to nearest int8.
-fn nearest(net: &FloatNet, only: Option<&str>) -> FloatNet {
+fn nearest(net: &FloatNet, only: Option<Site>) -> FloatNet {
     let mut g = net.clone();
     for_each_layer(&mut g, |key, _, mut l| {
         if only.is_none_or(|o| o == key) {
@@ -34,22 +35,16 @@ fn main() {
     let factory = trainer::envs_select::factory(&spec.env, spec.map.as_deref()).unwrap();
     let mut env = factory(0);
     let held = collect(&mut *env, &net, config, 3000, HOLDOUT_SEED, 400);
-    let stack = net.arch.stack as usize;
     let flips = |q: &FloatNet| {
         let (mut n, mut total) = (0, 0);
         for ep in &held {
-            let mut state = config.initial_state();
-            let (mut hf, mut hq) = (Vec::new(), Vec::new());
+            // The rounded network decides from the float one's steering state.
+            let (mut pf, mut pq) = (FloatPolicy::new(&net, config), FloatPolicy::new(q, config));
             for (frame, sc) in &ep.steps {
-                push_latent(&mut hf, net.encode(&frame[..]), stack);
-                push_latent(&mut hq, q.encode(&frame[..]), stack);
-                let (lf, _) = net.head(&hf, sc);
-                let (lq, _) = q.head(&hq, sc);
-                let mask = config.mask(state);
-                let fa = argmax_valid(&lf, mask.as_slice());
-                n += (fa != argmax_valid(&lq, mask.as_slice())) as usize;
+                pq.set_steer_state(pf.steer_state());
+                let fa = pf.step(&frame[..], sc).action;
+                n += (fa != pq.step(&frame[..], sc).action) as usize;
                 total += 1;
-                state = config.apply(state, fa).1;
             }
         }
         100.0 * n as f64 / total as f64
@@ -72,8 +67,12 @@ fn main() {
         return;
     }
     let mut keys = Vec::new();
-    for_each_layer(&mut net.clone(), |key, _, _| keys.push(key.to_string()));
+    for_each_layer(&mut net.clone(), |key, _, _| keys.push(key));
     for key in keys {
-        println!("{key:14} {:.2}% flips", flips(&nearest(&net, Some(&key))));
+        println!(
+            "{:14} {:.2}% flips",
+            key.to_string(),
+            flips(&nearest(&net, Some(key)))
+        );
     }
 }

@@ -46,6 +46,23 @@ pub struct ArchSpec {
     pub vf_hidden: Vec<u16>,
 }
 
+/// One block's shapes as every network builds it (burn's, the float reference, the hand-written
+/// pretraining kernels and the integer graph): derived from [`BlockSpec`] in one place.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BlockShape {
+    /// Input channels.
+    pub cin: usize,
+    /// The expansion's channels, `None` where it is skipped (`expand == cin`).
+    pub expand: Option<usize>,
+    /// Channels of the depthwise stage (the expansion's, or the input's).
+    pub width: usize,
+    pub out: usize,
+    pub stride: usize,
+    pub hswish: bool,
+    /// A residual add: stride 1 and the channel count kept.
+    pub residual: bool,
+}
+
 fn b(expand: u16, out: u16, stride: u8, hswish: bool) -> BlockSpec {
     BlockSpec {
         expand,
@@ -141,6 +158,28 @@ impl ArchSpec {
             "tiny" => Some(Self::tiny()),
             _ => None,
         }
+    }
+
+    /// Every block's [`BlockShape`], in order.
+    pub fn block_shapes(&self) -> Vec<BlockShape> {
+        let mut c = self.stem as usize;
+        self.blocks
+            .iter()
+            .map(|bs| {
+                let (e, out) = (bs.expand as usize, bs.out as usize);
+                let shape = BlockShape {
+                    cin: c,
+                    expand: (e != c).then_some(e),
+                    width: e,
+                    out,
+                    stride: bs.stride as usize,
+                    hswish: bs.hswish,
+                    residual: bs.stride == 1 && c == out,
+                };
+                c = out;
+                shape
+            })
+            .collect()
     }
 
     /// Spatial size after the stem and every block (`[H, W, C]` of the encoder's last map).

@@ -12,15 +12,7 @@ use crate::export::CalibEpisode;
 /// The most probable valid action, by the runtime's own rule (ties to the lowest index).
 pub use runtime::actions::argmax_valid;
 
-/// A sliding window of the last `stack` latents; the first latent fills it (SPEC §2).
-pub fn push_latent(hist: &mut Vec<Vec<f32>>, z: Vec<f32>, stack: usize) {
-    if hist.is_empty() {
-        *hist = vec![z; stack];
-    } else {
-        hist.remove(0);
-        hist.push(z);
-    }
-}
+pub use crate::export::float_policy::{push_latent, FloatPolicy};
 
 /// How a float policy's choices are masked: the runtime's rules, as the run was trained.
 pub use runtime::actions::MaskRules as Rules;
@@ -34,23 +26,14 @@ pub fn run_episode(
     max_steps: usize,
     net: &FloatNet,
     rules: impl Into<Rules>,
-    stack: usize,
 ) -> (CalibEpisode, bool) {
-    let rules = rules.into();
-    let config = rules.config;
+    let mut policy = FloatPolicy::new(net, rules);
     let mut obs = env.reset(route, seed);
-    let mut state = config.initial_state();
-    let mut hist: Vec<Vec<f32>> = Vec::new();
     let mut ep = CalibEpisode::default();
     for _ in 0..max_steps {
         ep.steps.push((obs.frame.clone(), obs.scalars));
-        push_latent(&mut hist, net.encode(&obs.frame[..]), stack);
-        let (logits, _) = net.head(&hist, &obs.scalars);
-        let mask = rules.mask(state, &obs.scalars);
-        let a = argmax_valid(&logits, mask.as_slice());
-        let (d, next) = config.apply(state, a);
-        state = next;
-        let s = env.step(d.steer(), d.throttle());
+        let d = policy.step(&obs.frame[..], &obs.scalars);
+        let s = env.step(d.command.steer(), d.command.throttle());
         if let Some(out) = s.done {
             return (ep, out.success);
         }

@@ -1,7 +1,8 @@
 //! The graph builder behind the test graphs: a fixed-seed generator, owned blobs, and [`Graph`],
 //! which adds ops with quantization chosen so activations keep a useful spread.
 
-use model_format::{Clamp, DType, Header, Op, Requant, Tensor, Weights, MAX_CONCAT};
+use model_format::owned::{lut16_table, lut8_table, OwnedOp, OwnedWeights};
+use model_format::{Clamp, DType, Header, Op, Tensor, MAX_CONCAT};
 use runtime::quant::quantize_multiplier;
 
 /// SplitMix64: tiny, seeded, the same stream on every platform.
@@ -26,143 +27,11 @@ impl Rng {
     }
 }
 
-/// A weighted layer's blobs, owned until the file is encoded.
-struct Blobs {
-    weights: Vec<u8>,
-    bias: Vec<u8>,
-    multiplier: Vec<u8>,
-    shift: Vec<u8>,
-}
-
-impl Blobs {
-    fn borrow(&self) -> Weights<'_> {
-        Weights {
-            weights: &self.weights,
-            requant: Requant {
-                bias: &self.bias,
-                multiplier: &self.multiplier,
-                shift: &self.shift,
-            },
-        }
-    }
-}
-
-/// An op whose blobs are owned.
-enum Spec {
-    Conv {
-        input: u16,
-        output: u16,
-        k: u8,
-        stride: u8,
-        pad: u8,
-        act: Clamp,
-        dw: bool,
-        b: Blobs,
-    },
-    Fc {
-        input: u16,
-        output: u16,
-        act: Clamp,
-        b: Blobs,
-    },
-    Conv1d {
-        input: u16,
-        output: u16,
-        k: u8,
-        pad: u8,
-        act: Clamp,
-        b: Blobs,
-    },
-    Lut {
-        input: u16,
-        output: u16,
-        table: Vec<u8>,
-    },
-    Plain(Op<'static>),
-}
-
-impl Spec {
-    fn op(&self) -> Op<'_> {
-        match self {
-            Spec::Conv {
-                input,
-                output,
-                k,
-                stride,
-                pad,
-                act,
-                dw,
-                b,
-            } => {
-                let (input, output, kernel, stride, pad, act) =
-                    (*input, *output, *k, *stride, *pad, *act);
-                if *dw {
-                    Op::DepthwiseConv2d {
-                        input,
-                        output,
-                        kernel,
-                        stride,
-                        pad,
-                        act,
-                        params: b.borrow(),
-                    }
-                } else {
-                    Op::Conv2d {
-                        input,
-                        output,
-                        kernel,
-                        stride,
-                        pad,
-                        act,
-                        params: b.borrow(),
-                    }
-                }
-            }
-            Spec::Fc {
-                input,
-                output,
-                act,
-                b,
-            } => Op::FullyConnected {
-                input: *input,
-                output: *output,
-                act: *act,
-                params: b.borrow(),
-            },
-            Spec::Conv1d {
-                input,
-                output,
-                k,
-                pad,
-                act,
-                b,
-            } => Op::Conv1d {
-                input: *input,
-                output: *output,
-                kernel: *k,
-                pad: *pad,
-                act: *act,
-                params: b.borrow(),
-            },
-            Spec::Lut {
-                input,
-                output,
-                table,
-            } => Op::Lut {
-                input: *input,
-                output: *output,
-                table,
-            },
-            Spec::Plain(op) => *op,
-        }
-    }
-}
-
 /// Builds a graph op by op, choosing quantization so activations keep a useful spread.
 pub struct Graph {
     pub rng: Rng,
     tensors: Vec<Tensor>,
-    specs: Vec<Spec>,
+    specs: Vec<OwnedOp>,
     /// The type of the activations [`Graph::act`] makes (int8, or int16 for 16x8 graphs).
     pub act_dtype: DType,
 }
@@ -258,7 +127,7 @@ impl Graph {
         fan_in: usize,
         input: u16,
         output: u16,
-    ) -> Blobs {
+    ) -> OwnedWeights {
         let weights = (0..n_weights)
             .map(|_| self.rng.range(-127, 127) as i8 as u8)
             .collect();
@@ -272,7 +141,7 @@ impl Graph {
             multiplier.extend_from_slice(&m.to_le_bytes());
             shift.push(s as u8);
         }
-        Blobs {
+        OwnedWeights {
             weights,
             bias,
             multiplier,
@@ -301,17 +170,29 @@ impl Graph {
         } else {
             (k2 * cin as usize * cout as usize, k2 * cin as usize)
         };
-        let b = self.blobs(nw, cout as usize, fan, input, out);
+        let params = self.blobs(nw, cout as usize, fan, input, out);
         let act = self.clamp_for(out, relu_act);
-        self.specs.push(Spec::Conv {
-            input,
-            output: out,
-            k,
-            stride,
-            pad,
-            act,
-            dw,
-            b,
+        let (output, kernel) = (out, k);
+        self.specs.push(if dw {
+            OwnedOp::DepthwiseConv2d {
+                input,
+                output,
+                kernel,
+                stride,
+                pad,
+                act,
+                params,
+            }
+        } else {
+            OwnedOp::Conv2d {
+                input,
+                output,
+                kernel,
+                stride,
+                pad,
+                act,
+                params,
+            }
         });
         out
     }
@@ -327,20 +208,20 @@ impl Graph {
     pub fn fc_into(&mut self, input: u16, out: u16, relu_act: bool) {
         let n: u64 = self.tensors[input as usize].elements();
         let cout = self.tensors[out as usize].shape[0] as usize;
-        let b = self.blobs(n as usize * cout, cout, n as usize, input, out);
+        let params = self.blobs(n as usize * cout, cout, n as usize, input, out);
         let act = self.clamp_for(out, relu_act);
-        self.specs.push(Spec::Fc {
+        self.specs.push(OwnedOp::FullyConnected {
             input,
             output: out,
             act,
-            b,
+            params,
         });
     }
 
     pub fn conv1d(&mut self, input: u16, cout: u16, k: u8, pad: u8) -> u16 {
         let [t, cin, _] = self.dims(input);
         let out = self.act(&[t + 2 * pad as u16 + 1 - k as u16, cout]);
-        let b = self.blobs(
+        let params = self.blobs(
             cout as usize * k as usize * cin as usize,
             cout as usize,
             k as usize * cin as usize,
@@ -348,13 +229,13 @@ impl Graph {
             out,
         );
         let act = self.clamp_for(out, true);
-        self.specs.push(Spec::Conv1d {
+        self.specs.push(OwnedOp::Conv1d {
             input,
             output: out,
-            k,
+            kernel: k,
             pad,
             act,
-            b,
+            params,
         });
         out
     }
@@ -374,7 +255,7 @@ impl Graph {
         let (bm, bsh) = self.mult(0.5);
         let (om, osh) = self.mult(2.0 / (1u32 << left_shift) as f64);
         let act = self.clamp_for(out, relu_act);
-        self.specs.push(Spec::Plain(Op::Add {
+        self.specs.push(OwnedOp::Plain(Op::Add {
             a,
             b,
             output: out,
@@ -398,22 +279,14 @@ impl Graph {
         let out = self.act(&dims[..rank]);
         let hs = |x: f64| x * (x + 3.0).clamp(0.0, 6.0) / 6.0;
         let table = if self.dtype(input) == DType::I16 {
-            (0..513)
-                .flat_map(|k| {
-                    let x = (k as f64 * 128.0 - 32768.0) / (32.0 * 256.0);
-                    let y = (hs(x) * 32.0 * 256.0).round().clamp(-32768.0, 32767.0);
-                    (y as i16).to_le_bytes()
-                })
-                .collect()
+            lut16_table(|q| {
+                let x = q as f64 / (32.0 * 256.0);
+                (hs(x) * 32.0 * 256.0).round().clamp(-32768.0, 32767.0) as i16
+            })
         } else {
-            (0..256)
-                .map(|i| {
-                    let x = (i as f64 - 128.0) / 32.0;
-                    (hs(x) * 32.0).round().clamp(-128.0, 127.0) as i8 as u8
-                })
-                .collect()
+            lut8_table(|q| (hs(q as f64 / 32.0) * 32.0).round().clamp(-128.0, 127.0) as i8)
         };
-        self.specs.push(Spec::Lut {
+        self.specs.push(OwnedOp::Lut {
             input,
             output: out,
             table,
@@ -426,7 +299,7 @@ impl Graph {
         let rows = t.elements() / t.channels() as u64;
         let out = self.act(&[t.channels()]);
         let (multiplier, shift) = self.mult(1.5 / rows as f64);
-        self.specs.push(Spec::Plain(Op::AvgPool {
+        self.specs.push(OwnedOp::Plain(Op::AvgPool {
             input,
             output: out,
             multiplier,
@@ -447,7 +320,7 @@ impl Graph {
             inputs[k] = *p;
             (multipliers[k], shifts[k]) = self.mult(1.0);
         }
-        self.specs.push(Spec::Plain(Op::Concat {
+        self.specs.push(OwnedOp::Plain(Op::Concat {
             inputs,
             count: parts.len() as u8,
             output: out,
@@ -459,7 +332,7 @@ impl Graph {
 
     /// Encodes the file (plans the arena, counts MACs, validates).
     pub fn finish(mut self, header: Header<'_>) -> Vec<u8> {
-        let ops: Vec<Op<'_>> = self.specs.iter().map(Spec::op).collect();
+        let ops: Vec<Op<'_>> = self.specs.iter().map(OwnedOp::as_op).collect();
         model_format::build(header, &mut self.tensors, &ops).expect("test graph must validate")
     }
 

@@ -5,6 +5,7 @@
 //! Conv1D `[cout][k][cin]`, dense `[out][in]`. The flatten before `latent` is HWC order.
 //! The burn network converts into this (permuting NCHW) in `FloatNet::from_*` of the trainer.
 
+use super::topology::{self, Part, Site, Step};
 use crate::arch::ArchSpec;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -148,8 +149,84 @@ impl Dense {
     }
 }
 
-/// Every intermediate tensor, in graph order, for calibration. Names are stable.
-pub type Probe<'p> = &'p mut dyn FnMut(&str, &mut [f32]);
+/// Sees every intermediate tensor, in graph order (calibration, GPTQ's statistics); it may
+/// change the values (fake quantization in the sensitivity studies).
+pub type Probe<'p> = &'p mut dyn FnMut(Site, &mut [f32]);
+
+/// A vector as a `1 x 1 x n` map.
+fn vector(v: &[f32]) -> Map {
+    Map {
+        h: 1,
+        w: 1,
+        c: v.len(),
+        v: v.to_vec(),
+    }
+}
+
+/// The tensors of one pass by site (a few dozen: a linear search is cheapest).
+struct Values(Vec<(Site, Map)>);
+
+/// Shows `m` to `probe`, then keeps it as `site`.
+fn put(vals: &mut Values, probe: Probe<'_>, site: Site, mut m: Map) {
+    probe(site, &mut m.v);
+    vals.0.push((site, m));
+}
+
+impl Values {
+    fn get(&self, s: Site) -> &Map {
+        &self
+            .0
+            .iter()
+            .rev()
+            .find(|(k, _)| *k == s)
+            .expect("read after written")
+            .1
+    }
+    fn take(&mut self, s: Site) -> Map {
+        let i = self.0.iter().rposition(|(k, _)| *k == s).expect("written");
+        self.0.swap_remove(i).1
+    }
+}
+
+/// The layers that write a site: one body for [`FloatNet::conv`] and [`FloatNet::conv_mut`]
+/// (`$m` is `mut` or nothing).
+macro_rules! conv_at {
+    ($net:ident, $at:ident, $($m:tt)?) => {
+        match $at {
+            Site::Stem => &$($m)? $net.stem,
+            Site::Block(i, p) => {
+                let b = &$($m)? $net.blocks[i as usize];
+                match p {
+                    Part::ExpandPre | Part::Expand => match &$($m)? b.expand {
+                        Some(c) => c,
+                        None => panic!("{} has no expansion in this network", $at),
+                    },
+                    Part::DwPre | Part::Dw => &$($m)? b.dw,
+                    Part::Project => &$($m)? b.project,
+                    Part::Add => panic!("{} is a sum, not a convolution", $at),
+                }
+            }
+            Site::Temporal(i) => &$($m)? $net.temporal[i as usize],
+            _ => panic!("{} is not written by a convolution", $at),
+        }
+    };
+}
+
+/// The same for the fully connected layers.
+macro_rules! dense_at {
+    ($net:ident, $at:ident, $($m:tt)?) => {
+        match $at {
+            Site::Latent => &$($m)? $net.latent,
+            Site::ScalarFusion => &$($m)? $net.scalar_fusion,
+            Site::Features => &$($m)? $net.fusion,
+            Site::Pi(i) => &$($m)? $net.pi[i as usize],
+            Site::Logits => &$($m)? $net.pi_out,
+            Site::Vf(i) => &$($m)? $net.vf[i as usize],
+            Site::Value => &$($m)? $net.vf_out,
+            _ => panic!("{} is not written by a fully connected layer", $at),
+        }
+    };
+}
 
 impl FloatNet {
     /// Deterministic random weights (He-uniform from ChaCha8): the golden file and benches.
@@ -198,21 +275,18 @@ impl FloatNet {
             false,
             1,
         );
-        let mut c = arch.stem as usize;
         let mut blocks = Vec::new();
-        for bs in &arch.blocks {
-            let e = bs.expand as usize;
-            let expand = (e != c).then(|| conv(&mut rng, c, e, 1, 1, false, 0));
-            let dw = conv(&mut rng, e, e, 3, bs.stride as usize, true, 1);
-            let project = conv(&mut rng, e, bs.out as usize, 1, 1, false, 0);
+        for b in arch.block_shapes() {
+            let expand = b.expand.map(|e| conv(&mut rng, b.cin, e, 1, 1, false, 0));
+            let dw = conv(&mut rng, b.width, b.width, 3, b.stride, true, 1);
+            let project = conv(&mut rng, b.width, b.out, 1, 1, false, 0);
             blocks.push(Block {
                 expand,
                 dw,
                 project,
-                hswish: bs.hswish,
-                residual: bs.stride == 1 && c == bs.out as usize,
+                hswish: b.hswish,
+                residual: b.residual,
             });
-            c = bs.out as usize;
         }
         let latent = dense(&mut rng, arch.flat(), arch.latent as usize);
         let mut tc = arch.latent as usize;
@@ -268,6 +342,26 @@ impl FloatNet {
         self
     }
 
+    /// The convolution that writes `at` (a hard-swish stage's conv writes its `.pre`).
+    pub fn conv(&self, at: Site) -> &Conv {
+        conv_at!(self, at,)
+    }
+
+    /// [`FloatNet::conv`], mutably (GPTQ overwrites weights).
+    pub fn conv_mut(&mut self, at: Site) -> &mut Conv {
+        conv_at!(self, at, mut)
+    }
+
+    /// The fully connected layer that writes `at`.
+    pub fn dense(&self, at: Site) -> &Dense {
+        dense_at!(self, at,)
+    }
+
+    /// [`FloatNet::dense`], mutably.
+    pub fn dense_mut(&mut self, at: Site) -> &mut Dense {
+        dense_at!(self, at, mut)
+    }
+
     /// Encodes one u8 HWC frame to its latent, reporting intermediates to `probe`.
     pub fn encode_probed(&self, frame: &[u8], probe: Probe<'_>) -> Vec<f32> {
         let [h, w, c] = self.arch.frame;
@@ -277,43 +371,11 @@ impl FloatNet {
             c: c as usize,
             v: frame.iter().map(|b| *b as f32 / 255.0).collect(),
         };
-        probe("frame", &mut x.v);
-        x = self.stem.forward(&x, Act::Relu);
-        probe("stem", &mut x.v);
-        for (i, blk) in self.blocks.iter().enumerate() {
-            let a = Act::Relu;
-            let input = x.clone();
-            // Hard-swish runs as a lookup table after a linear conv in int8, so its input
-            // range is calibrated too (`.pre`).
-            let mut conv_act = |conv: &Conv, x: &Map, name: String| {
-                if blk.hswish {
-                    let mut y = conv.forward(x, Act::Linear);
-                    probe(&format!("{name}.pre"), &mut y.v);
-                    y.v.iter_mut().for_each(|v| *v = act(Act::HSwish, *v));
-                    probe(&name, &mut y.v);
-                    y
-                } else {
-                    let mut y = conv.forward(x, a);
-                    probe(&name, &mut y.v);
-                    y
-                }
-            };
-            if let Some(e) = &blk.expand {
-                x = conv_act(e, &x, format!("b{i}.expand"));
-            }
-            x = conv_act(&blk.dw, &x, format!("b{i}.dw"));
-            x = blk.project.forward(&x, Act::Linear);
-            probe(&format!("b{i}.project"), &mut x.v);
-            if blk.residual {
-                for (o, v) in x.v.iter_mut().zip(&input.v) {
-                    *o += v;
-                }
-                probe(&format!("b{i}.add"), &mut x.v);
-            }
-        }
-        let mut z = self.latent.forward(&x.v, Act::Relu);
-        probe("latent", &mut z);
-        z
+        probe(Site::Frame, &mut x.v);
+        let (encoder, _) = topology::split(&self.arch);
+        let mut vals = Values(vec![(Site::Frame, x)]);
+        self.run(&encoder, &mut vals, probe);
+        vals.take(Site::Latent).v
     }
 
     pub fn encode(&self, frame: &[u8]) -> Vec<f32> {
@@ -333,54 +395,89 @@ impl FloatNet {
             c: self.arch.latent as usize,
             v: latents.concat(),
         };
-        probe("history", &mut x.v);
-        for (i, conv) in self.temporal.iter().enumerate() {
-            x = conv.forward(&x, Act::Relu);
-            probe(&format!("t{i}"), &mut x.v);
-        }
-        let mut pooled = vec![0f32; x.c];
-        for row in x.v.chunks(x.c) {
-            for (p, v) in pooled.iter_mut().zip(row) {
-                *p += v;
-            }
-        }
-        pooled.iter_mut().for_each(|v| *v /= x.h as f32);
-        probe("pool", &mut pooled);
-        let mut scalars = *scalars;
-        probe("scalars", &mut scalars);
-        let mut hidden = Vec::new();
-        let mut outs = Vec::new();
-        for k in 0..5 {
-            let h = self.scalar_hidden[k].forward(&scalars[k..k + 1], Act::Relu);
-            hidden.extend_from_slice(&h);
-            outs.extend(self.scalar_out[k].forward(&h, Act::Relu));
-        }
-        probe("scalar_hidden", &mut hidden);
-        probe("scalar_out", &mut outs);
-        let mut sf = self.scalar_fusion.forward(&outs, Act::Relu);
-        probe("scalar_fusion", &mut sf);
-        let mut cat: Vec<f32> = pooled.iter().chain(&sf).copied().collect();
-        probe("concat", &mut cat);
-        let mut feat = self.fusion.forward(&cat, Act::Relu);
-        probe("features", &mut feat);
-        let mut p = feat.clone();
-        for (i, l) in self.pi.iter().enumerate() {
-            p = l.forward(&p, Act::Relu);
-            probe(&format!("pi{i}"), &mut p);
-        }
-        let mut logits = self.pi_out.forward(&p, Act::Linear);
-        probe("logits", &mut logits);
-        let mut v = feat;
-        for (i, l) in self.vf.iter().enumerate() {
-            v = l.forward(&v, Act::Relu);
-            probe(&format!("vf{i}"), &mut v);
-        }
-        let mut value = self.vf_out.forward(&v, Act::Linear)[0];
-        probe("value", std::slice::from_mut(&mut value));
-        (logits, value)
+        probe(Site::History, &mut x.v);
+        let (_, head) = topology::split(&self.arch);
+        let mut vals = Values(vec![(Site::History, x), (Site::Scalars, vector(scalars))]);
+        self.run(&head, &mut vals, probe);
+        let value = vals.take(Site::Value).v[0];
+        (vals.take(Site::Logits).v, value)
     }
 
     pub fn head(&self, latents: &[Vec<f32>], scalars: &[f32; 5]) -> (Vec<f32>, f32) {
         self.head_probed(latents, scalars, &mut |_, _| {})
+    }
+
+    /// Runs `steps` on the tensors in `vals`, adding each output there after `probe` saw it
+    /// (a probe may change what the next layers read).
+    fn run(&self, steps: &[Step], vals: &mut Values, probe: Probe<'_>) {
+        let relu = |r: bool| if r { Act::Relu } else { Act::Linear };
+        for step in steps {
+            match *step {
+                Step::Conv {
+                    input,
+                    output,
+                    relu: r,
+                    ..
+                } => {
+                    let y = self.conv(output).forward(vals.get(input), relu(r));
+                    put(vals, probe, output, y);
+                }
+                Step::HSwish { input, output } => {
+                    let mut y = vals.get(input).clone();
+                    y.v.iter_mut().for_each(|v| *v = act(Act::HSwish, *v));
+                    put(vals, probe, output, y);
+                }
+                Step::Add { a, b, output } => {
+                    let mut y = vals.get(a).clone();
+                    for (o, v) in y.v.iter_mut().zip(&vals.get(b).v) {
+                        *o += v;
+                    }
+                    put(vals, probe, output, y);
+                }
+                Step::Dense {
+                    input,
+                    output,
+                    relu: r,
+                } => {
+                    let y = self.dense(output).forward(&vals.get(input).v, relu(r));
+                    put(vals, probe, output, vector(&y));
+                }
+                Step::History => unreachable!("the encoder and the head are run apart"),
+                Step::Pool { input } => {
+                    let x = vals.get(input);
+                    let mut pooled = vec![0f32; x.c];
+                    for row in x.v.chunks(x.c) {
+                        for (p, v) in pooled.iter_mut().zip(row) {
+                            *p += v;
+                        }
+                    }
+                    pooled.iter_mut().for_each(|v| *v /= x.h as f32);
+                    put(vals, probe, Site::Pool, vector(&pooled));
+                }
+                Step::ScalarMlps => {
+                    let mut scalars = vals.get(Site::Scalars).v.clone();
+                    probe(Site::Scalars, &mut scalars);
+                    let mut hidden = Vec::new();
+                    for (k, l) in self.scalar_hidden.iter().enumerate() {
+                        hidden.extend(l.forward(&scalars[k..k + 1], Act::Relu));
+                    }
+                    probe(Site::ScalarHidden, &mut hidden);
+                    let mut outs = Vec::new();
+                    let mut at = 0;
+                    for l in &self.scalar_out {
+                        outs.extend(l.forward(&hidden[at..at + l.inp], Act::Relu));
+                        at += l.inp;
+                    }
+                    put(vals, probe, Site::ScalarOut, vector(&outs));
+                }
+                Step::Concat { inputs } => {
+                    let cat: Vec<f32> = inputs
+                        .iter()
+                        .flat_map(|s| vals.get(*s).v.iter().copied())
+                        .collect();
+                    put(vals, probe, Site::Concat, vector(&cat));
+                }
+            }
+        }
     }
 }

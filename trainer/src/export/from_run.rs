@@ -13,7 +13,7 @@ use runtime::actions::ActionConfig;
 
 use super::float_net::FloatNet;
 use super::{export_policy_with, CalibEpisode, ExportError, ProvenanceInfo};
-use crate::calib::{argmax_valid, push_latent, run_episode, Rules};
+use crate::calib::{run_episode, FloatPolicy, Rules};
 use crate::checkpoint::{latest, read_json, CheckpointError};
 use crate::envs::DrivingEnv;
 use crate::nn::init::Init;
@@ -133,18 +133,9 @@ pub fn collect(
 ) -> Vec<CalibEpisode> {
     let rules = rules.into();
     let routes = env.train_routes().max(1);
-    let stack = net.arch.stack as usize;
     let (mut eps, mut n, mut i) = (Vec::new(), 0, 0u64);
     while n < need {
-        let (ep, _) = run_episode(
-            env,
-            i as usize % routes,
-            seed0 + i,
-            max_steps,
-            net,
-            rules,
-            stack,
-        );
+        let (ep, _) = run_episode(env, i as usize % routes, seed0 + i, max_steps, net, rules);
         n += ep.steps.len();
         eps.push(ep);
         i += 1;
@@ -224,25 +215,26 @@ pub fn agreement(
     let arena_len = runtime::Policy::arena_bytes(bytes).map_err(rt)?;
     let mut arena = vec![0u8; arena_len];
     let mut policy = runtime::Policy::new(bytes, &mut arena).map_err(rt)?;
-    let stack = net.arch.stack as usize;
     // The float path masks as the file says the runtime will.
-    let rules = Rules {
-        config,
-        standstill: policy.standstill_rule(),
-    };
+    let mut float = FloatPolicy::new(
+        net,
+        Rules {
+            config,
+            standstill: policy.standstill_rule(),
+        },
+    );
     let (mut same, mut total) = (0usize, 0usize);
     let (mut same_clear, mut clear) = (0usize, 0usize);
     let (mut err_sum, mut err_max, mut abs_sum, mut entries) = (0f64, 0f64, 0f64, 0usize);
     for ep in held {
         policy.reset();
-        let mut state = config.initial_state();
-        let mut hist: Vec<Vec<f32>> = Vec::new();
+        float.reset();
         for (frame, scalars) in &ep.steps {
-            push_latent(&mut hist, net.encode(&frame[..]), stack);
-            let (logits, _) = net.head(&hist, scalars);
-            let mask = rules.mask(state, scalars);
-            let fa = argmax_valid(&logits, mask.as_slice());
-            policy.set_steer_state(state);
+            // Both decide from the same steering state: the float policy's, which drove
+            // these episodes.
+            policy.set_steer_state(float.steer_state());
+            let f = float.step(&frame[..], scalars);
+            let (logits, mask, fa) = (f.logits, f.mask, f.action);
             let d = policy.step(frame, scalars);
             for (f, q) in logits.iter().zip(d.logits()) {
                 let deq = lt.scale as f64 * (*q as f64 - lt.zero_point as f64);
@@ -258,7 +250,6 @@ pub fn agreement(
                 same_clear += (d.action as usize == fa) as usize;
             }
             total += 1;
-            state = config.apply(state, fa).1;
         }
     }
     Ok(Agreement {

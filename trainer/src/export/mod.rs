@@ -2,16 +2,19 @@
 //!
 //! [`export_policy`] runs the float reference ([`float_net::FloatNet`]) over calibration
 //! episodes to find every tensor's range, rounds the weights to int8 ([`gptq`]), lowers it to
-//! integer ops ([`graph::lower`]), and writes
+//! integer ops ([`lower::lower`]), and writes
 //! the file through `model_format::build` (which plans the arena and validates the result).
 
 pub mod float_net;
+pub mod float_policy;
 #[cfg(feature = "train")]
 pub mod from_run;
 pub mod gptq;
 pub mod graph;
+pub mod lower;
 pub mod quant;
 pub mod ranges;
+pub mod topology;
 
 use std::collections::BTreeMap;
 
@@ -21,8 +24,10 @@ use model_format::{
 use runtime::actions::ActionConfig;
 
 use float_net::FloatNet;
-use graph::{lower, Ranges};
+use graph::Ranges;
+use lower::lower;
 use ranges::RangeMethod;
+use topology::Site;
 
 /// Bytes of one BEV frame (64 x 64 x 3).
 pub const FRAME_BYTES: usize = 64 * 64 * 3;
@@ -60,6 +65,11 @@ pub enum ExportError {
          cannot be given fewer codes; export with --activations int8"
     )]
     AccumulatorOverflow { layer: String, input: String },
+    #[error(
+        "calibration measured no range for tensor {site}: the network and its calibration \
+         are out of step"
+    )]
+    NoRange { site: String },
     #[error("activations must be int8 or int16, not {found}")]
     ActivationType { found: &'static str },
     #[error("the quantized graph was refused by the policy file format: {0}")]
@@ -71,15 +81,15 @@ pub enum ExportError {
 pub fn for_each_step(
     net: &FloatNet,
     episodes: &[CalibEpisode],
-    mut f: impl FnMut(&[Vec<f32>], &[f32; 5], &mut dyn FnMut(&str, &mut [f32])),
-    probe: &mut dyn FnMut(&str, &mut [f32]),
+    mut f: impl FnMut(&[Vec<f32>], &[f32; 5], float_net::Probe<'_>),
+    probe: float_net::Probe<'_>,
 ) {
     let stack = net.arch.stack as usize;
     for ep in episodes {
         let mut hist: Vec<Vec<f32>> = Vec::with_capacity(stack);
         for (frame, scalars) in &ep.steps {
             let z = net.encode_probed(&frame[..], probe);
-            crate::calib::push_latent(&mut hist, z, stack);
+            float_policy::push_latent(&mut hist, z, stack);
             f(&hist, scalars, probe);
         }
     }
@@ -88,9 +98,9 @@ pub fn for_each_step(
 /// Min/max of every probed tensor over the calibration episodes.
 pub fn calibrate(net: &FloatNet, episodes: &[CalibEpisode]) -> Ranges {
     let mut ranges: Ranges = BTreeMap::new();
-    let mut probe = |name: &str, v: &mut [f32]| {
+    let mut probe = |site: Site, v: &mut [f32]| {
         let e = ranges
-            .entry(name.to_string())
+            .entry(site)
             .or_insert((f32::INFINITY, f32::NEG_INFINITY));
         for x in v.iter() {
             e.0 = e.0.min(*x);
@@ -101,7 +111,7 @@ pub fn calibrate(net: &FloatNet, episodes: &[CalibEpisode]) -> Ranges {
     ranges
 }
 
-fn run_head(net: &FloatNet, episodes: &[CalibEpisode], probe: &mut dyn FnMut(&str, &mut [f32])) {
+fn run_head(net: &FloatNet, episodes: &[CalibEpisode], probe: float_net::Probe<'_>) {
     for_each_step(
         net,
         episodes,
@@ -120,8 +130,8 @@ pub fn calibrate_with(net: &FloatNet, episodes: &[CalibEpisode], method: RangeMe
         return minmax;
     }
     let mut hists = ranges::histograms(&minmax);
-    let mut probe = |name: &str, v: &mut [f32]| {
-        if let Some(h) = hists.get_mut(name) {
+    let mut probe = |site: Site, v: &mut [f32]| {
+        if let Some(h) = hists.get_mut(&site) {
             h.add(v);
         }
     };

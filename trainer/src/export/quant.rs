@@ -48,6 +48,7 @@ impl QParams {
     }
 }
 
+use model_format::owned::{lut16_table, lut8_table};
 /// The runtime's own split of a real multiplier into a Q31 multiplier and shift: the
 /// exporter and the kernels' tests share one definition.
 pub use runtime::quant::quantize_multiplier;
@@ -110,20 +111,17 @@ pub fn requant_blobs(
 
 /// The 256-entry table of an elementwise function from `inp` to `out` quantization.
 pub fn lut(inp: QParams, out: QParams, f: impl Fn(f32) -> f32) -> Vec<u8> {
-    (0..256)
-        .map(|i| out.quantize(f(inp.dequantize(i - 128))) as u8)
-        .collect()
+    lut8_table(|q| out.quantize(f(inp.dequantize(q))))
 }
 
-/// The int16 table of `f` (`model_format::Op::Lut`): 513 samples at input codes
-/// `-32768 + 128 k`, little-endian; the runtime interpolates between them.
-pub fn lut16(inp: QParams, out: QParams, f: impl Fn(f32) -> f32) -> Vec<u8> {
-    (0..513)
-        .flat_map(|k| {
-            let x = inp.scale as f64 * (k as f64 * 128.0 - 32768.0);
-            (out.quantize_to(f(x as f32), -32768, 32767) as i16).to_le_bytes()
-        })
-        .collect()
+/// The int16 table of `f` (`model_format::Op::Lut`, sampled every 128 input codes; the
+/// runtime interpolates), its outputs within `[-qmax, qmax]` so every interpolated code is too.
+pub fn lut16(inp: QParams, out: QParams, qmax: i32, f: impl Fn(f32) -> f32) -> Vec<u8> {
+    lut16_table(|q| {
+        let x = inp.scale as f64 * q as f64;
+        out.quantize_to(f(x as f32), -32768, 32767)
+            .clamp(-qmax, qmax) as i16
+    })
 }
 
 #[cfg(test)]
@@ -163,13 +161,16 @@ mod tests {
     #[test]
     fn lut16_is_exact_at_the_samples_of_a_line() {
         let inp = QParams::symmetric16(-1.0, 1.0, 32767);
-        let t = lut16(inp, inp, |x| x);
+        let t = lut16(inp, inp, 32768, |x| x);
         assert_eq!(t.len(), model_format::LUT16_BYTES);
         let at = |k: usize| i16::from_le_bytes([t[2 * k], t[2 * k + 1]]);
         assert_eq!(at(256), 0);
         assert_eq!(at(0), -32768);
         assert_eq!(at(512), 32767); // the code 32768 clamps
         assert_eq!(at(300), 44 * 128);
+        let narrow = lut16(inp, inp, 1000, |x| x);
+        assert_eq!(i16::from_le_bytes([narrow[0], narrow[1]]), -1000);
+        assert_eq!(i16::from_le_bytes([narrow[1024], narrow[1025]]), 1000);
     }
 
     #[test]

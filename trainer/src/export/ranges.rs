@@ -5,6 +5,8 @@
 
 use std::collections::BTreeMap;
 
+use super::topology::Site;
+
 /// Bins per tensor histogram (over the tensor's calibrated min..max).
 pub const BINS: usize = 2048;
 /// Candidate clip points per side (fractions k/STEPS of the full extent).
@@ -105,10 +107,10 @@ impl Histogram {
 }
 
 /// Per-tensor histograms over the min/max `ranges` of a first calibration pass.
-pub fn histograms(ranges: &BTreeMap<String, (f32, f32)>) -> BTreeMap<String, Histogram> {
+pub fn histograms(ranges: &BTreeMap<Site, (f32, f32)>) -> BTreeMap<Site, Histogram> {
     ranges
         .iter()
-        .map(|(k, (lo, hi))| (k.clone(), Histogram::new(*lo, *hi)))
+        .map(|(k, (lo, hi))| (*k, Histogram::new(*lo, *hi)))
         .collect()
 }
 

@@ -86,22 +86,17 @@ impl Encoder {
             2,
             false,
         );
-        let mut c = arch.stem as usize;
-        let mut blocks = Vec::new();
-        for bs in &arch.blocks {
-            let e = bs.expand as usize;
-            let expand = (e != c).then(|| ConvBn::new(init, c, e, 1, 1, false));
-            let dw = ConvBn::new(init, e, e, 3, bs.stride as usize, true);
-            let project = ConvBn::new(init, e, bs.out as usize, 1, 1, false);
-            blocks.push(IrBlock {
-                expand,
-                dw,
-                project,
-                hswish: bs.hswish,
-                residual: bs.stride == 1 && c == bs.out as usize,
-            });
-            c = bs.out as usize;
-        }
+        let blocks = arch
+            .block_shapes()
+            .iter()
+            .map(|b| IrBlock {
+                expand: b.expand.map(|e| ConvBn::new(init, b.cin, e, 1, 1, false)),
+                dw: ConvBn::new(init, b.width, b.width, 3, b.stride, true),
+                project: ConvBn::new(init, b.width, b.out, 1, 1, false),
+                hswish: b.hswish,
+                residual: b.residual,
+            })
+            .collect();
         let latent = init.linear(arch.flat(), arch.latent as usize, RELU_GAIN);
         Encoder {
             stem,

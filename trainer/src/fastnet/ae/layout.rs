@@ -191,12 +191,12 @@ impl AeLayout {
             (hw, stem),
         ));
         let mut c = stem;
-        for (i, bs) in arch.blocks.iter().enumerate() {
-            let (e, out, s) = (bs.expand as usize, bs.out as usize, bs.stride as usize);
+        for (i, bs) in arch.block_shapes().iter().enumerate() {
+            let (e, out, s) = (bs.width, bs.out, bs.stride);
             let act = if bs.hswish { Act::HSwish } else { Act::Relu };
             let name = |part: &str| format!("encoder.blocks.{i}.{part}");
             let block_in = units.len();
-            if e != c {
+            if bs.expand.is_some() {
                 let w = a.param(format!("{}.conv.weight", name("expand")), &[e, c, 1, 1]);
                 let bn = a.bn(&format!("{}.bn", name("expand")), e);
                 units.push(unit(Op::Pointwise { w }, Some(bn), act, (hw, c), (hw, e)));
@@ -220,7 +220,7 @@ impl AeLayout {
                 (hw_out, e),
                 (hw_out, out),
             );
-            if s == 1 && c == out {
+            if bs.residual {
                 p.residual = Some(block_in);
             }
             units.push(p);

@@ -17,382 +17,31 @@
 //! depend on SIMD or threads.
 //!
 //! Principal items: [`Layer`] (a weighted layer's float weights and where its input comes
-//! from), [`Hessians::collect`] (one pass of the float network over calibration episodes),
-//! [`round_layer`].
+//! from, `layers.rs`), [`Stats::collect`] (one pass of the float network over calibration
+//! episodes, `stats.rs`), [`round_layer`] and [`round_all`] (here).
+
+mod layers;
+mod stats;
 
 use std::collections::BTreeMap;
 
 use nalgebra::DMatrix;
 
-use super::float_net::{Conv, Dense, FloatNet};
+pub use layers::{for_each_layer, layers, Layer, LayerMut};
+pub use stats::Stats;
+
+use super::float_net::FloatNet;
 use super::quant::quantize_weights;
+use super::topology::Site;
 use super::CalibEpisode;
 
-/// Weights already on the int8 grid, by layer key: bytes (i8) and per-channel scales.
-pub type Rounded = BTreeMap<String, (Vec<u8>, Vec<f32>)>;
+/// Weights already on the int8 grid, by the site the layer writes: bytes (i8) and
+/// per-channel scales.
+pub type Rounded = BTreeMap<Site, (Vec<u8>, Vec<f32>)>;
 
 /// Relative damping added to the Hessian diagonal (GPTQ's 1 %): keeps the factorisation
 /// stable where inputs are nearly collinear or never active.
 const DAMP: f64 = 0.01;
-
-/// How a layer reads its input.
-#[derive(Clone, Copy, Debug)]
-enum Geometry {
-    /// Fully connected over the whole input vector.
-    Dense,
-    /// A convolution as `float_net::Conv::forward` runs it (1-D when the input is `[T, C]`).
-    Conv {
-        k: usize,
-        stride: usize,
-        pad: usize,
-        depthwise: bool,
-        one_d: bool,
-    },
-}
-
-/// A weighted layer: its key (the name the exporter's graph gives it), the probe name of its
-/// float input, and its float weights (`[cout][K]`, depthwise `[k][k][C]`).
-#[derive(Clone, Debug)]
-pub struct Layer {
-    pub key: String,
-    pub input: String,
-    geometry: Geometry,
-    cin: usize,
-    cout: usize,
-    weights: Vec<f32>,
-}
-
-impl Layer {
-    fn conv(key: String, input: String, c: &Conv, one_d: bool) -> Layer {
-        Layer {
-            key,
-            input,
-            geometry: Geometry::Conv {
-                k: c.k,
-                stride: c.stride,
-                pad: c.pad,
-                depthwise: c.depthwise,
-                one_d,
-            },
-            cin: c.cin,
-            cout: c.cout,
-            weights: c.w.clone(),
-        }
-    }
-    fn dense(key: &str, input: &str, d: &Dense) -> Layer {
-        Layer {
-            key: key.into(),
-            input: input.into(),
-            geometry: Geometry::Dense,
-            cin: d.inp,
-            cout: d.out,
-            weights: d.w.clone(),
-        }
-    }
-    fn depthwise(&self) -> bool {
-        matches!(
-            self.geometry,
-            Geometry::Conv {
-                depthwise: true,
-                ..
-            }
-        )
-    }
-    /// Inputs per output channel (the Hessian's size).
-    fn fan_in(&self) -> usize {
-        match self.geometry {
-            Geometry::Dense => self.cin,
-            Geometry::Conv {
-                k,
-                depthwise,
-                one_d,
-                ..
-            } => {
-                let taps = if one_d { k } else { k * k };
-                if depthwise {
-                    taps
-                } else {
-                    taps * self.cin
-                }
-            }
-        }
-    }
-}
-
-/// A weighted layer of the float network, borrowed mutably by [`for_each_layer`].
-pub enum LayerMut<'a> {
-    /// A convolution; `true` when it runs over time (`[T, C]`, the temporal head).
-    Conv(&'a mut Conv, bool),
-    Dense(&'a mut Dense),
-}
-
-impl LayerMut<'_> {
-    /// The float weights, their output channels and whether the layout is channel-minor
-    /// (depthwise `[k][k][C]`).
-    pub fn weights(&mut self) -> (&mut Vec<f32>, usize, bool) {
-        match self {
-            LayerMut::Conv(c, _) => (&mut c.w, c.cout, c.depthwise),
-            LayerMut::Dense(d) => (&mut d.w, d.out, false),
-        }
-    }
-}
-
-/// Calls `f(key, input, layer)` for every weighted layer of `net` that GPTQ rounds, in graph
-/// order: `key` as `graph::lower` names the layer, `input` the probe name of its float
-/// input. The block-diagonal per-scalar MLPs are left out (nearest rounding): their blocks
-/// have one or a few inputs each (nothing to compensate with), and error moved across blocks
-/// would break the block structure the float network has.
-pub fn for_each_layer(net: &mut FloatNet, mut f: impl FnMut(&str, &str, LayerMut<'_>)) {
-    f("stem", "frame", LayerMut::Conv(&mut net.stem, false));
-    let mut x = "stem".to_string();
-    for (i, blk) in net.blocks.iter_mut().enumerate() {
-        // A hard-swish stage's conv is keyed `{name}.pre`; its activated output is `{name}`.
-        let pre = if blk.hswish { ".pre" } else { "" };
-        if let Some(e) = blk.expand.as_mut() {
-            f(&format!("b{i}.expand{pre}"), &x, LayerMut::Conv(e, false));
-            x = format!("b{i}.expand");
-        }
-        f(
-            &format!("b{i}.dw{pre}"),
-            &x,
-            LayerMut::Conv(&mut blk.dw, false),
-        );
-        let project = format!("b{i}.project");
-        f(
-            &project,
-            &format!("b{i}.dw"),
-            LayerMut::Conv(&mut blk.project, false),
-        );
-        x = if blk.residual {
-            format!("b{i}.add")
-        } else {
-            project
-        };
-    }
-    f("latent", &x, LayerMut::Dense(&mut net.latent));
-    let mut t = "history".to_string();
-    for (i, c) in net.temporal.iter_mut().enumerate() {
-        let key = format!("t{i}");
-        f(&key, &t, LayerMut::Conv(c, true));
-        t = key;
-    }
-    f(
-        "scalar_fusion",
-        "scalar_out",
-        LayerMut::Dense(&mut net.scalar_fusion),
-    );
-    f("features", "concat", LayerMut::Dense(&mut net.fusion));
-    let mut p = "features".to_string();
-    for (i, l) in net.pi.iter_mut().enumerate() {
-        let key = format!("pi{i}");
-        f(&key, &p, LayerMut::Dense(l));
-        p = key;
-    }
-    f("logits", &p, LayerMut::Dense(&mut net.pi_out));
-    let mut q = "features".to_string();
-    for (i, l) in net.vf.iter_mut().enumerate() {
-        let key = format!("vf{i}");
-        f(&key, &q, LayerMut::Dense(l));
-        q = key;
-    }
-    f("value", &q, LayerMut::Dense(&mut net.vf_out));
-}
-
-/// Every weighted layer of `net` that GPTQ rounds ([`for_each_layer`]), in graph order.
-pub fn layers(net: &FloatNet) -> Vec<Layer> {
-    let mut v = Vec::new();
-    for_each_layer(&mut net.clone(), |key, input, l| {
-        v.push(match l {
-            LayerMut::Conv(c, one_d) => Layer::conv(key.into(), input.into(), c, one_d),
-            LayerMut::Dense(d) => Layer::dense(key, input, d),
-        })
-    });
-    v
-}
-
-/// Per layer (per channel for a depthwise one), over every receptive field seen in
-/// calibration: `H = Σ x̂ x̂ᵀ` of the input as the rounded network computes it, and
-/// `D = Σ (x - x̂) x̂ᵀ`, how far that input is from the float network's (row-major `K x K`;
-/// empty without a rounded network, meaning zero).
-pub struct Stats {
-    h: Vec<Vec<Vec<f64>>>,
-    d: Vec<Vec<Vec<f64>>>,
-}
-
-impl Stats {
-    /// Runs `float` (and `rounded`, the same network with rounded weights, in lockstep when
-    /// given) over `episodes` with the runtime's frame stack and accumulates every layer's
-    /// input statistics.
-    pub fn collect(
-        float: &FloatNet,
-        rounded: Option<&FloatNet>,
-        episodes: &[CalibEpisode],
-        layers: &[Layer],
-    ) -> Stats {
-        let zeros = || -> Vec<Vec<Vec<f64>>> {
-            layers
-                .iter()
-                .map(|l| {
-                    let k = l.fan_in();
-                    vec![vec![0f64; k * k]; if l.depthwise() { l.cout } else { 1 }]
-                })
-                .collect()
-        };
-        // D is only needed beside a rounded network (it is zero otherwise).
-        let mut h = zeros();
-        let mut d = if rounded.is_some() {
-            zeros()
-        } else {
-            vec![Vec::new(); layers.len()]
-        };
-        let mut by_input: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
-        for (i, l) in layers.iter().enumerate() {
-            by_input.entry(l.input.as_str()).or_default().push(i);
-        }
-        let stack = float.arch.stack as usize;
-        let (mut pf, mut pq) = (Vec::new(), Vec::new());
-        for ep in episodes {
-            let (mut hf, mut hq) = (Vec::new(), Vec::new());
-            for (frame, scalars) in &ep.steps {
-                // The float network's layer inputs of this step, by probe name.
-                let mut seen: BTreeMap<String, Vec<f32>> = BTreeMap::new();
-                {
-                    let mut keep = |name: &str, v: &mut [f32]| {
-                        if by_input.contains_key(name) {
-                            seen.insert(name.to_string(), v.to_vec());
-                        }
-                    };
-                    let z = float.encode_probed(&frame[..], &mut keep);
-                    crate::calib::push_latent(&mut hf, z, stack);
-                    float.head_probed(&hf, scalars, &mut keep);
-                }
-                let Some(q) = rounded else {
-                    for (name, v) in &seen {
-                        for &i in &by_input[name.as_str()] {
-                            accumulate(&layers[i], v, v, &mut h[i], &mut d[i], &mut pf, &mut pq);
-                        }
-                    }
-                    continue;
-                };
-                let mut add = |name: &str, v: &mut [f32]| {
-                    let (Some(ids), Some(x)) = (by_input.get(name), seen.get(name)) else {
-                        return;
-                    };
-                    for &i in ids {
-                        accumulate(&layers[i], x, v, &mut h[i], &mut d[i], &mut pf, &mut pq);
-                    }
-                };
-                let z = q.encode_probed(&frame[..], &mut add);
-                crate::calib::push_latent(&mut hq, z, stack);
-                q.head_probed(&hq, scalars, &mut add);
-            }
-        }
-        Stats { h, d }
-    }
-}
-
-/// `m += a bᵀ` (`k x k`); zeros in `a` (most ReLU outputs) cost nothing.
-fn add_outer(m: &mut [f64], a: &[f64], b: &[f64]) {
-    let k = a.len();
-    for (i, &x) in a.iter().enumerate() {
-        if x == 0.0 {
-            continue;
-        }
-        let row = &mut m[i * k..(i + 1) * k];
-        for (r, y) in row.iter_mut().zip(b) {
-            *r += x * y;
-        }
-    }
-}
-
-/// Accumulates one input of `layer`, as the float network (`xf`) and the rounded one (`xq`)
-/// computed it, into its statistics.
-#[allow(clippy::too_many_arguments)]
-fn accumulate(
-    layer: &Layer,
-    xf: &[f32],
-    xq: &[f32],
-    h: &mut [Vec<f64>],
-    d: &mut [Vec<f64>],
-    pf: &mut Vec<f64>,
-    pq: &mut Vec<f64>,
-) {
-    let same = std::ptr::eq(xf, xq);
-    let mut add = |m: usize, pf: &[f64], pq: &[f64]| {
-        add_outer(&mut h[m], pq, pq);
-        if !same {
-            let diff: Vec<f64> = pf.iter().zip(pq).map(|(a, b)| a - b).collect();
-            add_outer(&mut d[m], &diff, pq);
-        }
-    };
-    let Geometry::Conv {
-        k,
-        stride,
-        pad,
-        depthwise,
-        one_d,
-    } = layer.geometry
-    else {
-        pf.clear();
-        pf.extend(xf.iter().map(|x| *x as f64));
-        pq.clear();
-        pq.extend(xq.iter().map(|x| *x as f64));
-        add(0, pf, pq);
-        return;
-    };
-    let c = layer.cin;
-    // The input map's dims: `[T, C]` for the temporal convs, square `[H, H, C]` otherwise.
-    let (ih, iw) = if one_d {
-        (xf.len() / c, 1)
-    } else {
-        let side = ((xf.len() / c) as f64).sqrt().round() as usize;
-        (side, side)
-    };
-    assert_eq!(
-        ih * iw * c,
-        xf.len(),
-        "{}: input of unexpected size",
-        layer.key
-    );
-    let (kw, pw) = if one_d { (1, 0) } else { (k, pad) };
-    let ho = (ih + 2 * pad - k) / stride + 1;
-    let wo = (iw + 2 * pw - kw) / stride + 1;
-    let fill = |v: &[f32], out: &mut Vec<f64>, y0: isize, x0: isize, ch: Option<usize>| {
-        out.clear();
-        let at = |iy: isize, ix: isize, ci: usize| -> f64 {
-            if iy < 0 || ix < 0 || iy >= ih as isize || ix >= iw as isize {
-                0.0
-            } else {
-                v[(iy as usize * iw + ix as usize) * c + ci] as f64
-            }
-        };
-        for ky in 0..k as isize {
-            for kx in 0..kw as isize {
-                match ch {
-                    Some(ci) => out.push(at(y0 + ky, x0 + kx, ci)),
-                    None => out.extend((0..c).map(|ci| at(y0 + ky, x0 + kx, ci))),
-                }
-            }
-        }
-    };
-    for oy in 0..ho {
-        for ox in 0..wo {
-            let y0 = (oy * stride) as isize - pad as isize;
-            let x0 = (ox * stride) as isize - pw as isize;
-            if depthwise {
-                for ch in 0..layer.cout {
-                    fill(xf, pf, y0, x0, Some(ch));
-                    fill(xq, pq, y0, x0, Some(ch));
-                    add(ch, pf, pq);
-                }
-            } else {
-                fill(xf, pf, y0, x0, None);
-                fill(xq, pq, y0, x0, None);
-                add(0, pf, pq);
-            }
-        }
-    }
-}
 
 /// The damped `H` of one matrix, as nalgebra's; `None` when the layer saw no input.
 fn damped(h: &[f64], k: usize) -> Option<DMatrix<f64>> {
@@ -529,7 +178,7 @@ fn round_row(w: &[f64], scale: f64, u: &DMatrix<f64>, k: usize) -> Vec<i8> {
 pub fn dequantized(net: &FloatNet, r: &Rounded) -> FloatNet {
     let mut g = net.clone();
     for_each_layer(&mut g, |key, _, mut l| {
-        if let Some((b, s)) = r.get(key) {
+        if let Some((b, s)) = r.get(&key) {
             let (w, channels, interleaved) = l.weights();
             dequantize_into(w, b, s, channels, interleaved);
         }
@@ -555,7 +204,7 @@ pub fn dequantize_into(w: &mut [f32], b: &[u8], s: &[f32], channels: usize, inte
 /// (3,000 held-out steps, activations in float): nearest rounding flips 4.5 % of the most
 /// probable actions, GPTQ 1.55 %, GPTQ with these corrections 0.38 % (the logits alone 0.73 %;
 /// correcting more layers, up to nine, gave 0.35-0.6 %, within noise).
-pub const CORRECTED: &[&str] = &["latent", "features", "logits"];
+pub const CORRECTED: &[Site] = &[Site::Latent, Site::Features, Site::Logits];
 
 /// GPTQ-rounded weights of every layer of `net`. The first pass rounds every layer against
 /// the float network's inputs. Then each layer of `correct`, in order, is rounded again after
@@ -563,13 +212,13 @@ pub const CORRECTED: &[&str] = &["latent", "features", "logits"];
 /// upstream rounding errors are compensated there instead of adding up). Only a few layers
 /// are corrected, one pass each: correcting every layer against the same rounded network
 /// would compensate each upstream error once per downstream layer.
-pub fn round_all(net: &FloatNet, episodes: &[CalibEpisode], correct: &[&str]) -> Rounded {
+pub fn round_all(net: &FloatNet, episodes: &[CalibEpisode], correct: &[Site]) -> Rounded {
     let layers = layers(net);
     let stats = Stats::collect(net, None, episodes, &layers);
     let mut rounded: Rounded = layers
         .iter()
         .enumerate()
-        .map(|(i, l)| (l.key.clone(), round_layer(l, &stats, i)))
+        .map(|(i, l)| (l.key, round_layer(l, &stats, i)))
         .collect();
     for key in correct {
         let Some(i) = layers.iter().position(|l| l.key == *key) else {
@@ -578,13 +227,14 @@ pub fn round_all(net: &FloatNet, episodes: &[CalibEpisode], correct: &[&str]) ->
         let q = dequantized(net, &rounded);
         let one = std::slice::from_ref(&layers[i]);
         let stats = Stats::collect(net, Some(&q), episodes, one);
-        rounded.insert(layers[i].key.clone(), round_layer(&layers[i], &stats, 0));
+        rounded.insert(layers[i].key, round_layer(&layers[i], &stats, 0));
     }
     rounded
 }
 
 #[cfg(test)]
 mod tests {
+    use super::stats::add_outer;
     use super::*;
     use rand::{Rng, SeedableRng};
 
