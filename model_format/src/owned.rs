@@ -45,16 +45,9 @@ impl OwnedWeights {
 /// An op whose blobs are owned until the file is encoded; [`OwnedOp::as_op`] borrows it.
 #[derive(Clone, Debug, PartialEq)]
 pub enum OwnedOp {
+    /// A dense (`depthwise == false`) or depthwise 2-D convolution.
     Conv2d {
-        input: TensorId,
-        output: TensorId,
-        kernel: u8,
-        stride: u8,
-        pad: u8,
-        act: Clamp,
-        params: OwnedWeights,
-    },
-    DepthwiseConv2d {
+        depthwise: bool,
         input: TensorId,
         output: TensorId,
         kernel: u8,
@@ -91,6 +84,7 @@ impl OwnedOp {
     pub fn as_op(&self) -> Op<'_> {
         match self {
             OwnedOp::Conv2d {
+                depthwise,
                 input,
                 output,
                 kernel,
@@ -98,32 +92,32 @@ impl OwnedOp {
                 pad,
                 act,
                 params,
-            } => Op::Conv2d {
-                input: *input,
-                output: *output,
-                kernel: *kernel,
-                stride: *stride,
-                pad: *pad,
-                act: *act,
-                params: params.borrow(),
-            },
-            OwnedOp::DepthwiseConv2d {
-                input,
-                output,
-                kernel,
-                stride,
-                pad,
-                act,
-                params,
-            } => Op::DepthwiseConv2d {
-                input: *input,
-                output: *output,
-                kernel: *kernel,
-                stride: *stride,
-                pad: *pad,
-                act: *act,
-                params: params.borrow(),
-            },
+            } => {
+                let (input, output, kernel, stride, pad, act) =
+                    (*input, *output, *kernel, *stride, *pad, *act);
+                let params = params.borrow();
+                if *depthwise {
+                    Op::DepthwiseConv2d {
+                        input,
+                        output,
+                        kernel,
+                        stride,
+                        pad,
+                        act,
+                        params,
+                    }
+                } else {
+                    Op::Conv2d {
+                        input,
+                        output,
+                        kernel,
+                        stride,
+                        pad,
+                        act,
+                        params,
+                    }
+                }
+            }
             OwnedOp::Conv1d {
                 input,
                 output,
@@ -168,12 +162,13 @@ impl OwnedOp {
     pub fn weighted(&self) -> Option<(TensorId, TensorId, &OwnedWeights, bool)> {
         match self {
             OwnedOp::Conv2d {
+                depthwise,
                 input,
                 output,
                 params,
                 ..
-            }
-            | OwnedOp::Conv1d {
+            } => Some((*input, *output, params, *depthwise)),
+            OwnedOp::Conv1d {
                 input,
                 output,
                 params,
@@ -185,12 +180,6 @@ impl OwnedOp {
                 params,
                 ..
             } => Some((*input, *output, params, false)),
-            OwnedOp::DepthwiseConv2d {
-                input,
-                output,
-                params,
-                ..
-            } => Some((*input, *output, params, true)),
             _ => None,
         }
     }
@@ -242,7 +231,8 @@ mod tests {
             multiplier: (1i32 << 30).to_le_bytes().to_vec(),
             shift: alloc::vec![0],
         };
-        let op = OwnedOp::DepthwiseConv2d {
+        let op = OwnedOp::Conv2d {
+            depthwise: true,
             input: 0,
             output: 1,
             kernel: 3,

@@ -173,26 +173,15 @@ impl Graph {
         let params = self.blobs(nw, cout as usize, fan, input, out);
         let act = self.clamp_for(out, relu_act);
         let (output, kernel) = (out, k);
-        self.specs.push(if dw {
-            OwnedOp::DepthwiseConv2d {
-                input,
-                output,
-                kernel,
-                stride,
-                pad,
-                act,
-                params,
-            }
-        } else {
-            OwnedOp::Conv2d {
-                input,
-                output,
-                kernel,
-                stride,
-                pad,
-                act,
-                params,
-            }
+        self.specs.push(OwnedOp::Conv2d {
+            depthwise: dw,
+            input,
+            output,
+            kernel,
+            stride,
+            pad,
+            act,
+            params,
         });
         out
     }

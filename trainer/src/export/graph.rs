@@ -202,18 +202,9 @@ impl Graph<'_> {
                 act,
                 params,
             }
-        } else if c.depthwise {
-            OwnedOp::DepthwiseConv2d {
-                input,
-                output,
-                kernel,
-                stride,
-                pad,
-                act,
-                params,
-            }
         } else {
             OwnedOp::Conv2d {
+                depthwise: c.depthwise,
                 input,
                 output,
                 kernel,
