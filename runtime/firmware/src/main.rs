@@ -18,6 +18,8 @@ use cortex_m_rt::{entry, exception, ExceptionFrame};
 use cortex_m_semihosting::{debug, hprintln};
 use runtime::{Policy, FRAME_BYTES, SCALARS};
 
+mod selftest;
+
 static POLICY: &[u8] = include_bytes!(env!("REINS_POLICY"));
 static INPUTS: &[u8] = include_bytes!(env!("REINS_INPUTS"));
 
@@ -31,6 +33,8 @@ const STACK_PAINT: usize = 96 * 1024;
 const PAINT: u32 = 0xDEAD_BEEF;
 /// Most steps measured (the fixture has fewer).
 const MAX_STEPS: usize = 128;
+/// Rounds of the kernel self-test (each a case of every kind and type pair).
+const SELFTEST_ROUNDS: usize = 40;
 /// Iterations of the calibration loop.
 const CAL_ITERS: u32 = 1_000_000;
 
@@ -73,19 +77,33 @@ fn main() -> ! {
         cal_ticks
     );
 
+    // The fast kernels against the reference on this CPU (before the paint: its buffers
+    // are not the policy's stack).
+    match selftest::run(&mut selftest::Rng::new(1), SELFTEST_ROUNDS) {
+        Ok(n) => hprintln!(
+            "# kernel self-test: {} random cases identical to the reference",
+            n
+        ),
+        Err((kind, s, types)) => fail(format_args!(
+            "kernel self-test: {kind:?} {types} {s:?} differs from the reference"
+        )),
+    }
+
     // Paint the unused stack below this frame, to find how deep the policy goes.
     let sp = cortex_m::register::msp::read() as usize;
     let paint_lo = sp - STACK_PAINT;
-    for a in (paint_lo..sp - 256).step_by(4) {
-        // SAFETY: [paint_lo, sp - 256) is RAM below the live stack (the stack grows down
-        // from the top of the 4 MiB SSRAM; .data/.bss sit at its bottom, far below), not yet
-        // used by any frame; word-aligned volatile writes of a marker.
-        unsafe { core::ptr::write_volatile(a as *mut u32, PAINT) };
-    }
+    paint(paint_lo, sp);
 
     // SAFETY: the only reference ever made to ARENA, taken once on the only thread.
     let arena = unsafe { &mut *core::ptr::addr_of_mut!(ARENA) };
     let mut policy = Policy::new(POLICY, arena).unwrap_or_else(|e| fail(format_args!("{e}")));
+    // Loading (the file's validation) and stepping are measured apart: painted again, the
+    // region then shows what the steps alone use.
+    hprintln!(
+        "# stack used below main by Policy::new: {} bytes",
+        sp - deepest(paint_lo, sp)
+    );
+    paint(paint_lo, sp);
     let header = &policy.file().header;
     hprintln!(
         "# policy: {} ({} bytes, crc {:#010x}), arena {} bytes, {} MACs per step",
@@ -141,15 +159,10 @@ fn main() -> ! {
         n = i + 1;
         hprintln!("step {} {}", i, d);
     }
-    let mut deepest = sp - 256;
-    for a in (paint_lo..sp - 256).step_by(4) {
-        // SAFETY: reads of the region painted above (still RAM, still below the stack top).
-        if unsafe { core::ptr::read_volatile(a as *const u32) } != PAINT {
-            deepest = a;
-            break;
-        }
-    }
-    hprintln!("# stack used below main: {} bytes", sp - deepest);
+    hprintln!(
+        "# stack used below main by the steps: {} bytes",
+        sp - deepest(paint_lo, sp)
+    );
     if n > 1 {
         for k in 0..policy.file().header.op_count as usize {
             if op_hi[k] > op_lo[k] + 1 {
@@ -179,6 +192,30 @@ fn main() -> ! {
     loop {
         cortex_m::asm::wfi();
     }
+}
+
+/// Paints `[lo, sp - 256)` with the marker.
+#[inline(never)]
+fn paint(lo: usize, sp: usize) {
+    for a in (lo..sp - 256).step_by(4) {
+        // SAFETY: [lo, sp - 256) is RAM below the live stack (the stack grows down from the
+        // top of the 4 MiB SSRAM; .data/.bss sit at its bottom, far below), below every live
+        // frame (this function's own sits above `lo` and below `sp`, within the 256 bytes
+        // kept clear); word-aligned volatile writes of a marker.
+        unsafe { core::ptr::write_volatile(a as *mut u32, PAINT) };
+    }
+}
+
+/// The lowest address in `[lo, sp - 256)` whose marker was overwritten (`sp - 256` if none).
+#[inline(never)]
+fn deepest(lo: usize, sp: usize) -> usize {
+    for a in (lo..sp - 256).step_by(4) {
+        // SAFETY: reads of the region `paint` painted (still RAM, still below the stack top).
+        if unsafe { core::ptr::read_volatile(a as *const u32) } != PAINT {
+            return a;
+        }
+    }
+    sp - 256
 }
 
 #[exception]

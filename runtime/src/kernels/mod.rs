@@ -107,6 +107,10 @@ pub trait Act: Copy + Default + sealed::Sealed + 'static {
     fn as_i8(s: &[Self]) -> Option<&[i8]>;
     /// The slice as int8, mutably, when it is.
     fn as_i8_mut(s: &mut [Self]) -> Option<&mut [i8]>;
+    /// The slice as int16, when it is (the Cortex-M4's pair widening).
+    fn as_i16(s: &[Self]) -> Option<&[i16]>;
+    /// The slice as int16, mutably, when it is.
+    fn as_i16_mut(s: &mut [Self]) -> Option<&mut [i16]>;
 }
 
 impl Act for i8 {
@@ -139,6 +143,14 @@ impl Act for i8 {
     #[inline(always)]
     fn as_i8_mut(s: &mut [i8]) -> Option<&mut [i8]> {
         Some(s)
+    }
+    #[inline(always)]
+    fn as_i16(_: &[i8]) -> Option<&[i16]> {
+        None
+    }
+    #[inline(always)]
+    fn as_i16_mut(_: &mut [i8]) -> Option<&mut [i16]> {
+        None
     }
 }
 
@@ -177,6 +189,14 @@ impl Act for i16 {
     #[inline(always)]
     fn as_i8_mut(_: &mut [i16]) -> Option<&mut [i8]> {
         None
+    }
+    #[inline(always)]
+    fn as_i16(s: &[i16]) -> Option<&[i16]> {
+        Some(s)
+    }
+    #[inline(always)]
+    fn as_i16_mut(s: &mut [i16]) -> Option<&mut [i16]> {
+        Some(s)
     }
 }
 

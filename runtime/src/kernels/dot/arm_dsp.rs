@@ -12,6 +12,7 @@
 //! only path such a build has; the embedded check runs it under QEMU against the host.
 
 use super::{Isa, Pairs, PAIR_OFFSET};
+use crate::kernels::Act;
 use core::arch::asm;
 
 pub const LANES: usize = 4;
@@ -42,10 +43,19 @@ impl Isa for ArmDsp {
     fn dot2x2(self, p: &[i16], n: usize, w0: &[i8], w1: &[i8]) -> [i32; 4] {
         dot2x2(p, n.min(PAIR_OFFSET), w0, w1)
     }
+    const FUSED: bool = true;
+    #[inline(always)]
+    fn widen_pair<A: Act>(self, a: &[A], b: &[A], zp: i32, buf: &mut [i16]) {
+        super::arm_pair::widen_pair(a, b, zp, buf)
+    }
+    #[inline(always)]
+    fn dot2x2_pair(self, buf: &[i16], n: usize, w0: &[i8], w1: &[i8], bias: [i32; 2]) -> [i32; 4] {
+        super::arm_pair::dot2x2_pair(buf, n, w0, w1, bias)
+    }
 }
 
 #[inline(always)]
-fn sxtb16(x: u32) -> u32 {
+pub(super) fn sxtb16(x: u32) -> u32 {
     let r: u32;
     // SAFETY: a register-only DSP instruction (ARMv7E-M, which every thumbv7em target has);
     // no memory, no stack, no flags.
@@ -56,7 +66,7 @@ fn sxtb16(x: u32) -> u32 {
 }
 
 #[inline(always)]
-fn sxtb16_ror8(x: u32) -> u32 {
+pub(super) fn sxtb16_ror8(x: u32) -> u32 {
     let r: u32;
     // SAFETY: as `sxtb16`.
     unsafe {
@@ -123,7 +133,7 @@ fn smlatb(a: u32, b: u32, acc: i32) -> i32 {
 
 /// Halfword-wise `a - b` (each half wrapping modulo 2^16).
 #[inline(always)]
-fn ssub16(a: u32, b: u32) -> u32 {
+pub(super) fn ssub16(a: u32, b: u32) -> u32 {
     let r: u32;
     // SAFETY: as `sxtb16`; SSUB16 sets the APSR.GE bits, which nothing here reads (and no
     // flags are declared preserved).
@@ -168,7 +178,7 @@ pub fn dw_mac16(r: &mut [i32; DW_GROUP], x: &[i16], w: &[i8]) {
 
 /// Reads two i16 as one word (little-endian: the first in the low half).
 #[inline(always)]
-fn word_i16(c: &[i16]) -> u32 {
+pub(super) fn word_i16(c: &[i16]) -> u32 {
     let c = &c[..2];
     // SAFETY: `c` holds two i16, i.e. 4 readable bytes; the Cortex-M4 permits unaligned word
     // loads (LDR), and `read_unaligned` makes no alignment assumption anyway.
@@ -177,7 +187,7 @@ fn word_i16(c: &[i16]) -> u32 {
 
 /// Reads four i8 as one word (little-endian: the first in the low byte).
 #[inline(always)]
-fn word_i8(c: &[i8]) -> u32 {
+pub(super) fn word_i8(c: &[i8]) -> u32 {
     let c = &c[..4];
     // SAFETY: `c` holds 4 readable bytes; unaligned word loads are allowed (see `word_i16`).
     unsafe { (c.as_ptr() as *const u32).read_unaligned() }

@@ -25,6 +25,8 @@
 
 #[cfg(reins_arm_dsp)]
 mod arm_dsp;
+#[cfg(reins_arm_dsp)]
+mod arm_pair;
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 #[cfg(not(reins_arm_dsp))]
@@ -128,6 +130,11 @@ pub(crate) trait Isa: Copy {
     /// Requantize with `requant::requant_dsp` whenever a block allows it (one 64-bit
     /// multiply-add: the Cortex-M4's `SMLAL`).
     const DSP_REQUANT: bool = false;
+    /// The fused kernels: pointwise pixel pairs through [`Isa::widen_pair`] and
+    /// [`Isa::dot2x2_pair`], depthwise groups of [`DW_GROUP`] channels, each requantized as
+    /// soon as it is summed (no accumulator arrays: the Cortex-M4, where the arrays' loads and
+    /// stores cost as much as the multiply-accumulates of a narrow layer).
+    const FUSED: bool = false;
 
     /// Puts a widened vector into the layout [`Isa::dot`] and [`Isa::dot4`] read (a no-op
     /// except on the Cortex-M4, which pairs activations differently). Call it once per
@@ -173,6 +180,53 @@ pub(crate) trait Isa: Copy {
             self.dot(b, w0),
             self.dot(b, w1),
         ]
+    }
+
+    /// Widens two vectors of equal length `n` (two output pixels' inputs), `x - zp`, into
+    /// the interleaved layout [`Isa::dot2x2_pair`] reads (`buf` at least `2 n` long and, for
+    /// the Cortex-M4's word loads, 4-byte aligned): per whole group `g` of four, the eight
+    /// values `a[4g], a[4g+2], a[4g+1], a[4g+3], b[4g], b[4g+2], b[4g+1], b[4g+3]` at
+    /// `buf[8g..]`; then the `n % 4` last ones as pairs `a[i], b[i]` at `buf[2i..]`.
+    #[inline(always)]
+    fn widen_pair<A: Act>(self, a: &[A], b: &[A], zp: i32, buf: &mut [i16]) {
+        let n = a.len();
+        let (b, buf) = (&b[..n], &mut buf[..2 * n]);
+        let body = n - n % 4;
+        for g in 0..body / 4 {
+            for (j, k) in [0, 2, 1, 3].into_iter().enumerate() {
+                buf[8 * g + j] = a[4 * g + k].widen1(zp);
+                buf[8 * g + 4 + j] = b[4 * g + k].widen1(zp);
+            }
+        }
+        for i in body..n {
+            buf[2 * i] = a[i].widen1(zp);
+            buf[2 * i + 1] = b[i].widen1(zp);
+        }
+    }
+
+    /// Two rows against the two vectors [`Isa::widen_pair`] laid out in `buf` (`n` each):
+    /// `[bias[0] + dot(a, w0), bias[1] + dot(a, w1), bias[0] + dot(b, w0), bias[1] + dot(b, w1)]`,
+    /// wrapping. `w0`, `w1` at least `n` long.
+    #[inline(always)]
+    fn dot2x2_pair(self, buf: &[i16], n: usize, w0: &[i8], w1: &[i8], bias: [i32; 2]) -> [i32; 4] {
+        let (buf, w0, w1) = (&buf[..2 * n], &w0[..n], &w1[..n]);
+        let body = n - n % 4;
+        let mut r = [bias[0], bias[1], bias[0], bias[1]];
+        let mut mac = |k: usize, a: i16, b: i16| {
+            r[0] = r[0].wrapping_add(a as i32 * w0[k] as i32);
+            r[1] = r[1].wrapping_add(a as i32 * w1[k] as i32);
+            r[2] = r[2].wrapping_add(b as i32 * w0[k] as i32);
+            r[3] = r[3].wrapping_add(b as i32 * w1[k] as i32);
+        };
+        for g in 0..body / 4 {
+            for (j, k) in [0, 2, 1, 3].into_iter().enumerate() {
+                mac(4 * g + k, buf[8 * g + j], buf[8 * g + 4 + j]);
+            }
+        }
+        for i in body..n {
+            mac(i, buf[2 * i], buf[2 * i + 1]);
+        }
+        r
     }
 
     /// `requant::requant_lean` on leading whole groups of channels with SIMD (none here);

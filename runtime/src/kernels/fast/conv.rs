@@ -94,6 +94,10 @@ pub(super) fn conv<I: Isa, A: Act, B: Act>(
             }
             let (patch, acc, last) = (&mut sc.p[..padded], &mut sc.acc, &mut sc.row[..padded]);
             fill_patch(s, x, oq.in_zp, oy, ox, &mut patch[..field]);
+            // Zeroed again each time: the Cortex-M4's `prepare` of the last partial group
+            // moves an activation into the padding (field % 4 == 2), where the next pixel
+            // would read it.
+            patch[field..].fill(0);
             isa.prepare(patch);
             let o = &mut out[(oy * s.wo + ox) * s.cout..][..s.cout];
             for c0 in (0..s.cout).step_by(ACC) {

@@ -27,6 +27,9 @@ pub(super) fn depthwise<I: Isa, A: Act, B: Act>(
     assert!(q.covers(s.cout));
     let c = s.cout;
     let mut rq = ChannelParams::new();
+    if I::FUSED {
+        return fused(isa, s, x, w, q, oq, out, &mut rq);
+    }
     let mut acc = [0i32; DW];
     for oy in 0..s.ho {
         let (y0, y1) = s.taps_y(oy);
@@ -100,4 +103,126 @@ pub(super) fn depthwise<I: Isa, A: Act, B: Act>(
             }
         }
     }
+}
+
+/// The fused depthwise (`Isa::FUSED`: the Cortex-M4): per output pixel, groups of
+/// [`DW_GROUP`] channels summed from their biases over the window's taps inside the input,
+/// by offsets stepping one pixel (`c` elements) along a kernel row and one input row
+/// between them, then requantized a block at a time. Channels past the last whole group go
+/// one at a time.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn fused<I: Isa, A: Act, B: Act>(
+    isa: I,
+    s: &ConvShape,
+    x: &[A],
+    w: &[i8],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+    rq: &mut ChannelParams,
+) {
+    let c = s.cout;
+    let mut acc = [0i32; DW];
+    for oy in 0..s.ho {
+        let (y0, y1) = s.taps_y(oy);
+        for ox in 0..s.wo {
+            let (x0, x1) = s.taps_x(ox);
+            let o = &mut out[(oy * s.wo + ox) * c..][..c];
+            // The window's first tap inside the input (when there is one: y0 < y1, x0 < x1).
+            let (iy, ix) = (
+                (oy * s.stride + y0).saturating_sub(s.pad_h),
+                (ox * s.stride + x0).saturating_sub(s.pad_w),
+            );
+            let win = Window {
+                xi: (iy * s.w + ix) * c,
+                wi: (y0 * s.kw + x0) * c,
+                ny: y1 - y0,
+                nx: x1 - x0,
+                xrow: s.w * c,
+                wrow: s.kw * c,
+                c,
+            };
+            for c0 in (0..c).step_by(DW) {
+                let acc = &mut acc[..(c - c0).min(DW)];
+                let mut g = 0;
+                while g + DW_GROUP <= acc.len() {
+                    let r = group(&win, x, w, q, c0 + g, oq.in_zp);
+                    acc[g..g + DW_GROUP].copy_from_slice(&r);
+                    g += DW_GROUP;
+                }
+                for (j, a) in acc.iter_mut().enumerate().skip(g) {
+                    *a = single(&win, x, w, q, c0 + j, oq.in_zp);
+                }
+                rq.apply(isa, q, c0, c, acc, oq, &mut o[c0..]);
+            }
+        }
+    }
+}
+
+/// One output pixel's window: the offsets of its first tap inside the input in `x` and in
+/// the weights, the taps inside (`ny` rows of `nx`), and the steps between input rows,
+/// kernel rows and pixels (`c`).
+struct Window {
+    xi: usize,
+    wi: usize,
+    ny: usize,
+    nx: usize,
+    xrow: usize,
+    wrow: usize,
+    c: usize,
+}
+
+/// The sums of channels `k..k + DW_GROUP` over the window's taps, from their biases.
+#[inline(always)]
+fn group<A: Act>(
+    win: &Window,
+    x: &[A],
+    w: &[i8],
+    q: &ChannelQuant<'_>,
+    k: usize,
+    zp: i32,
+) -> [i32; DW_GROUP] {
+    let mut r = [0i32; DW_GROUP];
+    for (j, v) in r.iter_mut().enumerate() {
+        *v = model_format::le_i32(q.bias, k + j);
+    }
+    let (mut xr, mut wr) = (win.xi + k, win.wi + k);
+    for _ in 0..win.ny {
+        let (mut xi, mut wi) = (xr, wr);
+        for _ in 0..win.nx {
+            // SAFETY: taps_y/taps_x keep every tap inside the input and the kernel (input row
+            // and column < h, w; kernel row and column < kh, kw) and k + DW_GROUP <= c, so
+            // xi + DW_GROUP <= h * w * c = in_len <= x.len() and wi + DW_GROUP <= kh * kw * c
+            // <= w.len(), both asserted on entry.
+            let (xs, ws) = unsafe {
+                (
+                    x.get_unchecked(xi..xi + DW_GROUP),
+                    w.get_unchecked(wi..wi + DW_GROUP),
+                )
+            };
+            A::dw_mac(&mut r, xs, ws, zp);
+            xi += win.c;
+            wi += win.c;
+        }
+        xr += win.xrow;
+        wr += win.wrow;
+    }
+    r
+}
+
+/// The sum of channel `k` over the window's taps, from its bias.
+#[inline(always)]
+fn single<A: Act>(win: &Window, x: &[A], w: &[i8], q: &ChannelQuant<'_>, k: usize, zp: i32) -> i32 {
+    let mut r = model_format::le_i32(q.bias, k);
+    for ty in 0..win.ny {
+        for tx in 0..win.nx {
+            let (xi, wi) = (
+                win.xi + ty * win.xrow + tx * win.c + k,
+                win.wi + ty * win.wrow + tx * win.c + k,
+            );
+            r = r.wrapping_add(x[xi].widen1(zp) as i32 * w[wi] as i32);
+        }
+    }
+    r
 }

@@ -119,6 +119,8 @@ pub(super) fn load_bias(q: &ChannelQuant<'_>, c0: usize, acc: &mut [i32]) {
 }
 
 /// Scratch the matrix-vector kernels share: the widened vector and the accumulators.
+/// `p` first and the struct word-aligned: the Cortex-M4's pair kernel reads `p` with `LDM`.
+#[repr(C, align(4))]
 pub(super) struct Scratch {
     pub(super) p: [i16; PATCH],
     pub(super) acc: [i32; ACC],

@@ -19,6 +19,8 @@ use super::dot::Isa;
 use super::{Act, ChannelQuant, OutQuant};
 use crate::quant::requant;
 
+#[cfg(reins_arm_dsp)]
+mod arm_dsp;
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod avx2;
 #[cfg(target_arch = "x86_64")]
@@ -76,9 +78,9 @@ pub struct ChannelParams {
     /// `2^(32 - right)` as a u32 bit pattern (0 for `right = 0`): the SSE2 path's variable
     /// right shift is a multiply-high by it.
     rmul: [i32; BLOCK],
-    /// `2^(right - 2)` and `right - 1`, for [`requant_dsp`] (meaningful when `dsp`).
-    khi: [i32; BLOCK],
-    sh: [i32; BLOCK],
+    /// `(m, 2^(right - 2), right - 1)` per channel, for [`requant_dsp`] (meaningful when
+    /// `dsp`), side by side: the Cortex-M4 loads a channel's three with one `LDM`.
+    dsp_k: [[i32; 3]; BLOCK],
     base: usize,
     len: usize,
     /// Every multiplier of the block is non-negative (the lean path is exact).
@@ -102,8 +104,7 @@ impl ChannelParams {
             right: [0; BLOCK],
             mask: [0; BLOCK],
             rmul: [0; BLOCK],
-            khi: [0; BLOCK],
-            sh: [0; BLOCK],
+            dsp_k: [[0; 3]; BLOCK],
             base: 0,
             len: 0,
             lean: false,
@@ -136,8 +137,11 @@ impl ChannelParams {
             } else {
                 (1u64 << (32 - right)) as u32 as i32
             };
-            self.khi[j] = 1i32.wrapping_shl(right.wrapping_sub(2));
-            self.sh[j] = right as i32 - 1;
+            self.dsp_k[j] = [
+                m,
+                1i32.wrapping_shl(right.wrapping_sub(2)),
+                right as i32 - 1,
+            ];
             self.lean &= m >= 0;
             self.dsp &= m >= 0 && s <= -2;
         }
@@ -166,10 +170,13 @@ impl ChannelParams {
         let (left, right) = (&self.left[k..k + n], &self.right[k..k + n]);
         let rmul = &self.rmul[k..k + n];
         let out = &mut out[..n];
-        let (khi, sh) = (&self.khi[k..k + n], &self.sh[k..k + n]);
+        let dk = &self.dsp_k[k..k + n];
         if I::DSP_REQUANT && self.dsp {
-            for j in 0..n {
-                out[j] = B::put(requant_dsp(acc[j], m[j], khi[j], sh[j] as u32, oq));
+            #[cfg(reins_arm_dsp)]
+            arm_dsp::run(acc, dk, oq, out);
+            #[cfg(not(reins_arm_dsp))]
+            for (j, &[m, khi, sh]) in dk.iter().enumerate() {
+                out[j] = B::put(requant_dsp(acc[j], m, khi, sh as u32, oq));
             }
             return;
         }
@@ -179,7 +186,8 @@ impl ChannelParams {
             let done = isa.requant_lean_groups(acc, m, left, right, rmul, mask, oq, out);
             for j in done..n {
                 out[j] = B::put(if self.dsp {
-                    requant_dsp(acc[j], m[j], khi[j], sh[j] as u32, oq)
+                    let [m, khi, sh] = dk[j];
+                    requant_dsp(acc[j], m, khi, sh as u32, oq)
                 } else {
                     let (l, r) = (left[j] as u32, right[j] as u32);
                     requant_lean(acc[j], m[j], l, r, mask[j], oq)
