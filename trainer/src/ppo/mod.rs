@@ -6,8 +6,10 @@
 pub mod bench;
 pub mod buffer;
 pub mod config;
+pub mod spec;
 pub mod trainer;
 pub mod update;
 
 pub use config::PpoConfig;
-pub use trainer::{load_encoder, Backend, RunSpec, TrainError, Trainer};
+pub use spec::{load_encoder, Backend, RunSpec, TrainError};
+pub use trainer::Trainer;

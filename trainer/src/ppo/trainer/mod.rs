@@ -2,9 +2,8 @@
 //! checkpoints and exact resume.
 
 use super::buffer::Rollout;
-use super::config::PpoConfig;
+pub use super::spec::{load_encoder, record_err, Backend, RunSpec, TrainError};
 use super::update::{masked_log_probs, update};
-use crate::arch::ArchSpec;
 use crate::checkpoint::{self, io_err, read_json, CheckpointError};
 use crate::envs::EnvFactory;
 use crate::fastnet::update::masked_log_probs as fast_log_probs;
@@ -22,85 +21,6 @@ use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Everything that defines a run; stored as `run.json`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RunSpec {
-    pub arch: ArchSpec,
-    /// Action-space label (`rel-0.5`, ...).
-    pub config: String,
-    pub ppo: PpoConfig,
-    pub total_steps: u64,
-    pub seed: u64,
-    pub threads: usize,
-    /// The map the environments run on (None: the built-in default map).
-    pub map: Option<String>,
-    /// `sim` (the simulator) or `toy` (`envs::ToyLane`, for tests).
-    pub env: String,
-    /// Which implementation trains the head. A run description without one predates the
-    /// fast path and was trained by burn, so it resumes with burn.
-    #[serde(default = "Backend::reference")]
-    pub backend: Backend,
-    /// The standstill rule (`runtime::actions::ActionConfig::mask_in`): below 1 km/h the
-    /// coasting actions are masked, in training and in the exported file. Not the paper's;
-    /// off unless asked for (a run description without it predates it: off).
-    #[serde(default)]
-    pub standstill_throttle: bool,
-}
-
-/// The implementation of the rollout's forward passes and the PPO update. Both compute SB3
-/// MaskablePPO's update; they differ in floating-point rounding, so a run keeps its backend.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Backend {
-    /// `fastnet`: hand-written kernels, no autodiff tape; weights independent of the thread
-    /// count.
-    Fast,
-    /// burn's autodiff and Adam, the reference the fast path is tested against; its
-    /// weights depend on the thread count.
-    Burn,
-}
-
-impl Backend {
-    pub fn reference() -> Backend {
-        Backend::Burn
-    }
-
-    pub fn from_name(s: &str) -> Option<Backend> {
-        match s {
-            "fast" => Some(Backend::Fast),
-            "burn" => Some(Backend::Burn),
-            _ => None,
-        }
-    }
-}
-
-impl RunSpec {
-    pub fn action_config(&self) -> Result<ActionConfig, TrainError> {
-        ActionConfig::from_label(&self.config)
-            .ok_or_else(|| TrainError::UnknownConfig(self.config.clone()))
-    }
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum TrainError {
-    #[error("unknown action configuration {0:?}; expected one of f-0.5, f-1.0, fix-101, fix-202, fix-21012, dyn-0.5, dyn-1.0, rel-0.5, rel-1.0")]
-    UnknownConfig(String),
-    #[error(transparent)]
-    Checkpoint(#[from] CheckpointError),
-    #[error("{path}: cannot load {what}: {detail}")]
-    Record {
-        path: PathBuf,
-        what: String,
-        detail: String,
-    },
-    #[error("{path}: the saved environments cannot be restored: {detail}")]
-    EnvRestore { path: PathBuf, detail: String },
-    #[error("{0}")]
-    Plot(String),
-    #[error("environment: {0}")]
-    Env(String),
-}
 
 const STATE_VERSION: u32 = 1;
 
@@ -502,28 +422,6 @@ fn frame_encoder(encoder: &Encoder, spec: &RunSpec, dev: &Device) -> FrameEncode
     }
 }
 
-pub fn record_err(path: &Path, what: &str, e: impl std::fmt::Display) -> TrainError {
-    TrainError::Record {
-        path: path.to_path_buf(),
-        what: what.to_string(),
-        detail: e.to_string(),
-    }
-}
-
-/// Loads a saved encoder of architecture `arch`.
-pub fn load_encoder(path: &Path, arch: &ArchSpec, device: &Device) -> Result<Encoder, TrainError> {
-    if !path.exists() {
-        return Err(CheckpointError::NotARun {
-            path: path.to_path_buf(),
-            missing: "the encoder file".into(),
-        }
-        .into());
-    }
-    Encoder::new(arch, &mut Init::new(0, device))
-        .try_load_file(path)
-        .map_err(|e| record_err(path, &format!("an encoder of preset {}", arch.preset), e))
-}
-
 /// Samples from the masked distribution given its log-probabilities.
 fn sample(logp: &[f32], valid: &[bool], rng: &mut ChaCha8Rng) -> usize {
     let u: f64 = rng.gen();
@@ -543,86 +441,4 @@ fn sample(logp: &[f32], valid: &[bool], rng: &mut ChaCha8Rng) -> usize {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::envs::{DrivingEnv, ToyLane};
-
-    #[test]
-    fn rollout_actions_are_valid_under_the_stored_masks_of_the_runtime_rules() {
-        for label in ["dyn-0.5", "rel-1.0"] {
-            let arch = ArchSpec::tiny();
-            let spec = RunSpec {
-                arch: arch.clone(),
-                config: label.into(),
-                ppo: PpoConfig::tiny(),
-                total_steps: 128,
-                seed: 1,
-                threads: 2,
-                map: None,
-                env: "toy".into(),
-                backend: Backend::Fast,
-                standstill_throttle: false,
-            };
-            let enc = Encoder::new(&arch, &mut Init::new(2, &infer_device()));
-            let factory = |_i: usize| Box::new(ToyLane::default()) as Box<dyn DrivingEnv>;
-            let mut t = Trainer::new(spec, &enc, &factory).unwrap();
-            let (buf, _) = t.collect();
-            let cfg = ActionConfig::from_label(label).unwrap();
-            // Replay env 0's steering state with the runtime's rules: the stored mask must be
-            // exactly `cfg.mask(state)`, and each action valid under it.
-            let mut state = cfg.initial_state();
-            let mut restricted = 0;
-            for s in 0..buf.n_steps {
-                let i = s * buf.n_envs;
-                assert_eq!(buf.masks[i], cfg.mask(state).valid, "{label} step {s}");
-                assert!(
-                    buf.masks[i][buf.actions[i]],
-                    "{label} step {s}: masked action taken"
-                );
-                restricted += (cfg.mask(state).count() < cfg.action_count()) as usize;
-                state = if buf.dones[i] {
-                    cfg.initial_state()
-                } else {
-                    cfg.apply(state, buf.actions[i]).1
-                };
-            }
-            assert!(restricted > 0, "{label}: no step had a restricted mask");
-        }
-    }
-
-    #[test]
-    fn with_the_standstill_rule_no_rollout_step_coasts_at_rest() {
-        let arch = ArchSpec::tiny();
-        let spec = RunSpec {
-            arch: arch.clone(),
-            config: "rel-0.5".into(),
-            ppo: PpoConfig::tiny(),
-            total_steps: 128,
-            seed: 1,
-            threads: 2,
-            map: None,
-            env: "sim".into(),
-            backend: Backend::Fast,
-            standstill_throttle: true,
-        };
-        let enc = Encoder::new(&arch, &mut Init::new(2, &infer_device()));
-        let factory = crate::envs_select::factory("sim", None).unwrap();
-        let mut t = Trainer::new(spec, &enc, &*factory).unwrap();
-        let (buf, _) = t.collect();
-        let mut at_rest = 0;
-        for i in 0..buf.masks.len() {
-            let speed = buf.scalars[i][model_format::ScalarKind::Speed as usize];
-            if runtime::actions::at_standstill(speed) {
-                at_rest += 1;
-                // Coasting actions are the even indices (throttle index 0).
-                assert!(
-                    (0..buf.masks[i].len()).step_by(2).all(|a| !buf.masks[i][a]),
-                    "step {i}: a coasting action is valid at {speed}"
-                );
-                assert_eq!(buf.actions[i] % 2, 1, "step {i}: coasted at rest");
-            }
-        }
-        // Every episode starts at rest, and the car needs a few steps to reach 1 km/h.
-        assert!(at_rest >= 2, "no rollout step at a standstill");
-    }
-}
+mod tests;
