@@ -7,6 +7,8 @@
 //! - [`policy_py::PyPolicy`]: a policy file run by the integer runtime;
 //! - [`log_py`]: `read_log` and `replay` over the `mcap_log` crate;
 //! - [`errors`]: Rust errors as `ValueError`, `FileNotFoundError` or `reins.ReinsError`.
+// No unsafe code of its own: what PyO3 generates it allows itself.
+#![forbid(unsafe_code)]
 
 mod convert;
 mod driving;

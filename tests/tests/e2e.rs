@@ -53,19 +53,7 @@ fn train_export_run_replay_every_decision_matches() {
     let mut env = factory(0);
     let routes = env.train_routes();
     let calib: Vec<_> = (0..4u64)
-        .map(|i| {
-            let stack = arch.stack as usize;
-            let (ep, _) = run_episode(
-                &mut *env,
-                i as usize % routes,
-                100 + i,
-                40,
-                &net,
-                config,
-                stack,
-            );
-            ep
-        })
+        .map(|i| run_episode(&mut *env, i as usize % routes, 100 + i, 40, &net, config).0)
         .collect();
     let prov = ProvenanceInfo {
         steps: tr.steps,

@@ -7,6 +7,7 @@
 
 use crate::arch::ArchSpec;
 use crate::envs::{DrivingEnv, EnvFactory, Obs, Outcome};
+use crate::export::float_policy::push_latent;
 use crate::fastnet::FastEncoder;
 use crate::nn::init::Init;
 use crate::nn::{frames_to_tensor, to_float_net, to_vec, Encoder, Head};
@@ -16,7 +17,6 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use runtime::actions::{ActionConfig, Mask, MaskRules, SteerState};
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
 
 /// The frozen encoder on the inference device, and optionally its fast forward pass (the
 /// same function on folded batch norm, several times quicker than burn's per-op kernels).
@@ -69,7 +69,7 @@ impl FrameEncoder {
 
 struct Slot {
     env: Box<dyn DrivingEnv>,
-    stack: VecDeque<Vec<f32>>,
+    stack: Vec<Vec<f32>>,
     scalars: [f32; 5],
     steer: SteerState,
     ep_reward: f64,
@@ -131,7 +131,7 @@ impl VecEnv {
         let mut slots: Vec<Slot> = (0..n)
             .map(|i| Slot {
                 env: factory(i),
-                stack: VecDeque::new(),
+                stack: Vec::new(),
                 scalars: [0.0; 5],
                 steer: config.initial_state(),
                 ep_reward: 0.0,
@@ -145,7 +145,8 @@ impl VecEnv {
             .collect();
         let frames: Vec<&[u8]> = obs.iter().map(|o| o.frame.as_slice()).collect();
         for ((s, z), o) in slots.iter_mut().zip(enc.encode(&frames)).zip(&obs) {
-            s.stack = std::iter::repeat_n(z, stack).collect();
+            s.stack.clear();
+            push_latent(&mut s.stack, z, stack);
             s.scalars = o.scalars;
         }
         VecEnv {
@@ -255,11 +256,9 @@ impl VecEnv {
         self.encode_s += t1.elapsed().as_secs_f64();
         for (((s, z), o), fresh) in self.slots.iter_mut().zip(latents).zip(&obs).zip(restarted) {
             if fresh {
-                s.stack = std::iter::repeat_n(z, self.stack).collect();
-            } else {
-                s.stack.pop_front();
-                s.stack.push_back(z);
+                s.stack.clear();
             }
+            push_latent(&mut s.stack, z, self.stack);
             s.scalars = o.scalars;
         }
         steps
@@ -270,7 +269,7 @@ impl VecEnv {
             .iter()
             .map(|s| SlotState {
                 env: s.env.save_state(),
-                stack: s.stack.iter().cloned().collect(),
+                stack: s.stack.clone(),
                 scalars: s.scalars,
                 steer_tenths: s.steer.steer_tenths,
                 ep_reward: s.ep_reward,
@@ -300,7 +299,7 @@ impl VecEnv {
             }
             slots.push(Slot {
                 env,
-                stack: st.stack.iter().cloned().collect(),
+                stack: st.stack.clone(),
                 scalars: st.scalars,
                 steer: SteerState {
                     steer_tenths: st.steer_tenths,

@@ -4,10 +4,13 @@
 //!
 //! [`tiny`] uses every op kind once on small tensors; [`paper_like`] has the shape and cost of
 //! the paper's network (SPEC §3: MobileNetV3-style encoder to 80x4x4, Dense 512, two Conv1d
-//! over the 4-latent history, pooling, scalar MLP, fusion, heads), about 3.9 M MACs, for
-//! timing until the exporter writes the real one. Weights, biases and multipliers come from a
+//! over the 4-latent history, pooling, scalar MLP, fusion, heads), about 3.9 M MACs: a
+//! 4-block stand-in for the runtime's own benches and kernel tests, not what ships (the
+//! embedded check and `reins bench` run the exporter's real 7-block paper file,
+//! `fixtures/embedded/paper-rel-0.5.rpol`). Weights, biases and multipliers come from a
 //! fixed-seed generator and are scaled so activations stay spread over the int8 range
 //! rather than saturating, so the timing and the bits exercise realistic values.
+#![forbid(unsafe_code)]
 
 use model_format::{ActionSpaceSpec, DType, Header, IoSpec, ObservationSpec, Provenance};
 use runtime::actions::{ActionConfig, THROTTLE_MILLI};
