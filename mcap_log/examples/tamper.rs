@@ -44,18 +44,27 @@ fn tamper(input: &Path, output: &Path, step: u64) -> Result<Option<(u8, u8)>, Lo
     let (mut meta, mut policy, mut w) = (None, None, None);
     let mut decisions = 0u64;
     let mut changed = None;
+    let mut searched = false;
     while let Some(ev) = r.next_event()? {
         match ev {
             LogEvent::Run(m) => meta = Some(m),
             LogEvent::Policy(p) => policy = Some(p),
             LogEvent::Message { log_time, mut msg } => {
                 if w.is_none() {
+                    if (meta.is_none() || policy.is_none()) && !searched {
+                        // Another MCAP writer put them after the messages: find them, then
+                        // read again from the start.
+                        searched = true;
+                        let head = r.find_head(policy.is_none())?.unwrap_or_default();
+                        meta = meta.or(head.meta);
+                        policy = policy.or(head.policy);
+                        continue;
+                    }
                     let (Some(m), Some(p)) = (&meta, &policy) else {
                         return Err(LogError::NotReinsLog {
                             file: input.to_path_buf(),
-                            expected: "the run metadata and the policy before the first message"
-                                .into(),
-                            found: "a message".into(),
+                            expected: "the run metadata and the policy".into(),
+                            found: "not both anywhere in the file".into(),
                         });
                     };
                     w = Some(LogWriter::create(output, m, p)?);

@@ -4,7 +4,8 @@
 //! Principal types:
 //! - [`LogWriter`]: creates a log, writes its metadata, policy attachment and step messages;
 //! - [`LogReader`]: streams a log as [`LogEvent`]s (the step channels as [`read::Msg`]), with
-//!   memory bounded by one record;
+//!   memory bounded by one record; a seekable one also finds the run metadata and policy
+//!   where another MCAP writer put them ([`head`]);
 //! - [`replay()`] with [`ReplayOptions`]: feeds a log's observations to `runtime::Policy` and
 //!   compares every decision, giving a [`ReplayReport`] and its [`Divergence`]s;
 //! - [`RunMeta`]: the run a log records; [`LogError`]: every way writing, reading or
@@ -16,7 +17,9 @@
 //!
 //! A log is one MCAP file with zstd chunks:
 //! - a metadata record `reins.run` ([`RunMeta`]: policy CRC and length, action-space label,
-//!   map, route, seed, rate, reins version), written first;
+//!   map, route, seed, rate, reins version), written first (readers also accept it, and the
+//!   policy attachment, after the messages, where the MCAP spec allows other writers to put
+//!   them);
 //! - the policy file itself as the attachment `policy.rpol`, so a log replays on its own;
 //! - per step, on six JSON channels with JSON schemas ([`schema`]): the BEV frame as
 //!   `foxglove.RawImage`, the scalars, the decision, the reward terms, the pose, and an
@@ -30,6 +33,8 @@
 //! episode in progress (or one chunk of it).
 #![forbid(unsafe_code)]
 
+pub mod head;
+mod parse;
 pub mod read;
 pub mod record;
 pub mod replay;
@@ -38,6 +43,7 @@ pub mod schema;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+pub use head::Head;
 pub use read::{LogEvent, LogReader};
 pub use record::LogWriter;
 pub use replay::{replay, Divergence, ReplayOptions, ReplayReport};

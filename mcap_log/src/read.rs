@@ -7,16 +7,22 @@
 //!
 //! A file that ends early (a crash mid-write) yields every complete record and then
 //! [`LogError::Truncated`]; bytes that are not MCAP give [`LogError::Corrupt`].
+//!
+//! Events come in file order. A reader made with [`LogReader::seekable`] (or
+//! [`LogReader::open`]) can also find the run metadata and the policy where another MCAP
+//! writer put them, after the messages ([`LogReader::find_head`], see [`crate::head`]).
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::Read;
+use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use base64::Engine;
-use mcap::records::Record;
+use mcap::records::{op, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
+use super::head::{self, Head};
+use super::parse::parse_record;
 use super::schema::{
     self, DecisionMsg, EpisodeMsg, FrameMsg, PoseMsg, RewardMsg, ScalarsMsg, FRAME_SIDE,
 };
@@ -54,6 +60,10 @@ pub enum LogEvent {
     Summary(BTreeMap<String, String>),
 }
 
+/// How a reader seeks its source, when it can: `<R as Seek>::seek`, kept as a function so
+/// that [`crate::replay()`] stays generic over `Read` alone.
+type SeekFn<R> = fn(&mut R, SeekFrom) -> std::io::Result<u64>;
+
 /// Streams the events of one log.
 pub struct LogReader<R> {
     file: PathBuf,
@@ -65,37 +75,106 @@ pub struct LogReader<R> {
     fed: u64,
     eof: bool,
     done: bool,
+    seek: Option<SeekFn<R>>,
+    /// Only metadata and attachments are wanted: chunks are passed over undecompressed and
+    /// messages are not decoded.
+    head_only: bool,
 }
 
 impl LogReader<File> {
-    /// Opens `path` for streaming.
+    /// Opens `path` for streaming (seekable, so [`LogReader::find_head`] works).
     pub fn open(path: &Path) -> Result<LogReader<File>, LogError> {
         let f = File::open(path).map_err(|source| LogError::Io {
             file: path.to_path_buf(),
             source,
         })?;
-        Ok(LogReader::new(path, f))
+        Ok(LogReader::seekable(path, f))
+    }
+}
+
+fn linear_reader(head_only: bool) -> LinearReader {
+    let opts = LinearReaderOptions::default()
+        .with_record_length_limit(RECORD_LIMIT)
+        .with_emit_chunks(head_only);
+    LinearReader::new_with_options(opts)
+}
+
+impl<R: Read + Seek> LogReader<R> {
+    /// Reads a log from `src`, which holds it from byte 0 (the offsets in an MCAP summary
+    /// are from the file's start); `name` is the file named in errors. Streams like
+    /// [`LogReader::new`], and can also [find](LogReader::find_head) records out of order.
+    pub fn seekable(name: &Path, src: R) -> LogReader<R> {
+        let mut r = LogReader::new(name, src);
+        r.seek = Some(<R as Seek>::seek);
+        r
     }
 }
 
 impl<R: Read> LogReader<R> {
-    /// Reads a log from `src`; `name` is the file named in errors.
+    /// Reads a log from `src` in one pass; `name` is the file named in errors.
     pub fn new(name: &Path, src: R) -> LogReader<R> {
-        let opts = LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT);
         LogReader {
             file: name.to_path_buf(),
             src,
-            lr: LinearReader::new_with_options(opts),
+            lr: linear_reader(false),
             topics: HashMap::new(),
             fed: 0,
             eof: false,
             done: false,
+            seek: None,
+            head_only: false,
         }
+    }
+
+    /// A reader of metadata and attachments only (one pass for [`crate::head`]).
+    pub(crate) fn head_pass(name: &Path, src: R) -> LogReader<R> {
+        let mut r = LogReader::new(name, src);
+        r.lr = linear_reader(true);
+        r.head_only = true;
+        r
     }
 
     /// The file named in errors.
     pub fn file(&self) -> &Path {
         &self.file
+    }
+
+    /// Whether [`LogReader::find_head`] can look past the current position.
+    pub fn can_seek(&self) -> bool {
+        self.seek.is_some()
+    }
+
+    /// Finds the `reins.run` metadata and, if `want_policy`, the policy attachment wherever
+    /// they are in the file (via the summary's indexes, else one pass over the records; see
+    /// [`crate::head`]), then rewinds: the next event is the file's first again.
+    /// `Ok(None)` when the source cannot seek; after an error the reader yields no more.
+    pub fn find_head(&mut self, want_policy: bool) -> Result<Option<Head>, LogError> {
+        let Some(seek) = self.seek else {
+            return Ok(None);
+        };
+        let mut src = Seeker {
+            src: &mut self.src,
+            seek,
+        };
+        let found = head::find(&self.file, &mut src, want_policy).and_then(|h| {
+            src.seek(SeekFrom::Start(0))
+                .map_err(|source| LogError::Io {
+                    file: self.file.clone(),
+                    source,
+                })
+                .map(|_| h)
+        });
+        // After an error the source is anywhere: the reader ends, as after a read error.
+        let Ok(found) = found else {
+            self.done = true;
+            return found.map(Some);
+        };
+        self.lr = linear_reader(self.head_only);
+        self.topics.clear();
+        self.fed = 0;
+        self.eof = false;
+        self.done = false;
+        Ok(Some(found))
     }
 
     /// Bytes read from the source so far.
@@ -141,7 +220,17 @@ impl<R: Read> LogReader<R> {
                 }
                 Some(Ok(LinearReadEvent::Record { opcode, data })) => (opcode, data),
             };
-            let record = match mcap::parse_record(opcode, data) {
+            // Only the records read below are parsed: the MCAP framing has checked the others'
+            // lengths, and parsing them would only add ways for bad bytes to cost memory.
+            let wanted = match opcode {
+                op::METADATA | op::ATTACHMENT => true,
+                op::CHANNEL | op::MESSAGE => !self.head_only,
+                _ => false,
+            };
+            if !wanted {
+                continue;
+            }
+            let record = match parse_record(opcode, data) {
                 Ok(r) => r,
                 Err(source) => {
                     return Err(LogError::Corrupt {
@@ -216,6 +305,24 @@ impl<R: Read> LogReader<R> {
             expected,
             found,
         }
+    }
+}
+
+/// A borrowed source with the seek function of its reader.
+struct Seeker<'a, R> {
+    src: &'a mut R,
+    seek: SeekFn<R>,
+}
+
+impl<R: Read> Read for Seeker<'_, R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.src.read(buf)
+    }
+}
+
+impl<R> Seek for Seeker<'_, R> {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        (self.seek)(self.src, pos)
     }
 }
 

@@ -84,37 +84,62 @@ impl ReplayReport {
 
 /// Replays the whole log from `reader`. A cut-short log is not an error: the report says
 /// where it ended. Errors: unreadable or foreign input, or a policy that will not load.
+///
+/// A reins log holds its run metadata and policy before the first message and is read in
+/// one pass. When they are not there (another MCAP writer put them after the messages) and
+/// the reader can seek, they are found wherever they are ([`LogReader::find_head`]) and the
+/// log is then replayed from its start; a reader that cannot seek refuses such a log.
 pub fn replay<R: Read>(
     mut reader: LogReader<R>,
     opts: ReplayOptions,
 ) -> Result<ReplayReport, LogError> {
     let mut rep = ReplayReport::default();
     let mut attached: Option<Vec<u8>> = None;
-    // Head: metadata and attachment come before the first message.
+    let mut searched = false;
+    // Head: metadata and attachment before the first message.
     let first = loop {
         match next(&mut reader, &mut rep)? {
             // Cut before the metadata: nothing identifies the run, so it is unreadable.
             None if rep.meta.is_none() && rep.cut.is_some() => {
                 let c = rep.cut.take().expect("checked");
-                return Err(LogError::Truncated {
-                    file: reader.file().to_path_buf(),
-                    offset: c.offset,
-                    reason: format!("before the reins.run metadata record: {}", c.reason),
-                });
+                return Err(cut_before_meta(&reader, c));
             }
             None => return Ok(rep),
             Some(LogEvent::Run(m)) => rep.meta = Some(m),
             Some(LogEvent::Policy(p)) => attached = Some(p),
             Some(LogEvent::Summary(s)) => rep.summary = Some(s),
-            Some(LogEvent::Message { msg, .. }) => break msg,
+            Some(LogEvent::Message { msg, .. }) => {
+                let want_policy = opts.policy.is_none() && attached.is_none();
+                if searched || !(rep.meta.is_none() || want_policy) {
+                    break msg;
+                }
+                let Some(head) = reader.find_head(want_policy)? else {
+                    break msg;
+                };
+                // The reader is back at the file's start; this message comes again.
+                searched = true;
+                if let (None, None, Some(c)) = (&rep.meta, &head.meta, head.cut) {
+                    return Err(cut_before_meta(&reader, c));
+                }
+                rep.meta = rep.meta.take().or(head.meta);
+                attached = attached.or(head.policy);
+            }
         }
     };
     let file = reader.file().to_path_buf();
     let Some(meta) = rep.meta.clone() else {
+        let (expected, found) = if searched {
+            ("a reins.run metadata record", "none in the file")
+        } else {
+            (
+                "the reins.run metadata record before the first message",
+                "a message",
+            )
+        };
         return Err(LogError::NotReinsLog {
             file,
-            expected: "the reins.run metadata record before the first message".into(),
-            found: "a message".into(),
+            expected: expected.into(),
+            found: found.into(),
         });
     };
     let (policy_path, bytes) = choose_policy(&file, &meta, attached, opts, &mut rep)?;
@@ -139,6 +164,14 @@ pub fn replay<R: Read>(
         }
     }
     Ok(rep)
+}
+
+fn cut_before_meta<R: Read>(reader: &LogReader<R>, c: Cut) -> LogError {
+    LogError::Truncated {
+        file: reader.file().to_path_buf(),
+        offset: c.offset,
+        reason: format!("before the reins.run metadata record: {}", c.reason),
+    }
 }
 
 /// The next event; a cut-short log ends the stream and is noted in the report.
