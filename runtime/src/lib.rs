@@ -18,6 +18,12 @@
 //!
 //! Guarantees: no allocation, no panic for any file that validated and any input, and no
 //! loop bound that depends on the data, so a step costs the same every time.
+//!
+//! Memory: the arena (the file says how much, [`Policy::arena_bytes`]) and the stack. The
+//! kernels' scratch is fixed-size and on the stack: on the Cortex-M4 a step of the paper
+//! preset needs about 20.7 KB of stack and `Policy::new` (the file's validation) about
+//! 38 KB (`bash scripts/embedded-check.sh` measures both; docs/ARCHITECTURE.md, "Memory on
+//! the device", says where it goes).
 #![no_std]
 // Every unsafe block says why it is sound; unsafe functions' bodies need blocks of their own.
 #![deny(clippy::undocumented_unsafe_blocks, unsafe_op_in_unsafe_fn)]
