@@ -20,5 +20,5 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 # The build runs at low priority: it must not starve whatever else the machine is doing.
 nice -n 5 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
-  ./python pytest gymnasium numpy
+  ./python pytest gymnasium numpy mcap zstandard
 exec "$VENV/bin/python" -m pytest python/tests -q -p no:cacheprovider "$@"
