@@ -86,9 +86,7 @@ impl Graph<'_> {
             .ranges
             .get(&site)
             .copied()
-            .ok_or_else(|| ExportError::NoRange {
-                site: site.to_string(),
-            })?;
+            .ok_or(ExportError::NoRange { site })?;
         Ok(match self.act {
             DType::I16 => QParams::symmetric16(lo, hi, self.qmax_of(site)),
             _ => QParams::from_range(lo, hi),

@@ -324,7 +324,10 @@ mod tests {
         assert!(lower(&net, ranges.clone(), DType::I8, &none).is_ok());
         ranges.remove(&Site::Temporal(0));
         match lower(&net, ranges, DType::I8, &none) {
-            Err(ExportError::NoRange { site }) => assert_eq!(site, "t0"),
+            Err(e @ ExportError::NoRange { site }) => {
+                assert_eq!(site, Site::Temporal(0));
+                assert!(e.to_string().contains("tensor t0"), "{e}");
+            }
             Err(e) => panic!("wrong error: {e}"),
             Ok(_) => panic!("lowered without t0's range"),
         }

@@ -69,7 +69,7 @@ pub enum ExportError {
         "calibration measured no range for tensor {site}: the network and its calibration \
          are out of step"
     )]
-    NoRange { site: String },
+    NoRange { site: Site },
     #[error("activations must be int8 or int16, not {found}")]
     ActivationType { found: &'static str },
     #[error("the quantized graph was refused by the policy file format: {0}")]
