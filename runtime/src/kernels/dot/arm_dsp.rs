@@ -204,19 +204,75 @@ fn prepare(p: &mut [i16]) {
     }
 }
 
-/// `Σ p[i] * w[i]` over a vector laid out by [`prepare`], for two rows at once (as many as
-/// the Cortex-M4's registers hold without spilling: 2 accumulators, 2 row cursors, the
-/// activation cursor and 4 temporaries).
-#[inline(always)]
+/// `Σ p[i] * w[i]` over a vector laid out by [`prepare`], for two rows at once (both rows
+/// share each activation word). The groups of 4 activations go two per pass of an assembly
+/// loop: per pass 4 activation words, 4 weight words, 8 `SXTB16`, 8 `SMLAD` (16 MACs) and
+/// one count-and-branch, where the compiler's loop took a pass per group (14 instructions
+/// per 8 MACs). An odd last group and the partial tail go after it. Not inlined: inlined,
+/// its ten registers changed the allocation of the kernels around it (the stem measured
+/// 28,000 instructions slower), and a call costs a few instructions per two rows.
+#[inline(never)]
 fn dot2(p: &[i16], w0: &[i8], w1: &[i8]) -> [i32; 2] {
     let n = p.len();
     let (w0, w1) = (&w0[..n], &w1[..n]);
     let body = n - n % 4;
     let (mut a0, mut a1) = (0i32, 0i32);
-    let groups = p[..body]
+    let pairs = body / 8;
+    if pairs > 0 {
+        // SAFETY: `pairs >= 1` passes; pass `k` reads i16 `8k..8k + 8` of `p` and bytes
+        // `8k..8k + 8` of `w0` and `w1`, with `8k + 8 <= body <= n` and all three slices `n`
+        // long; the post-indexed loads advance the `p` cursor by 8 i16 and the row cursors
+        // by 8 bytes a pass. Unaligned LDR is allowed on the Cortex-M4 (a row starts at any
+        // byte of the weight blob). Register-only otherwise; `SUBS` sets the flags and
+        // `SMLAD` may set the sticky Q flag, so no `preserves_flags`.
+        unsafe {
+            asm!(
+                "2:",
+                "ldr {u}, [{p}], #4",
+                "ldr {v}, [{p}], #4",
+                "ldr {x}, [{q0}], #4",
+                "sxtb16 {lo}, {x}",
+                "sxtb16 {x}, {x}, ror #8",
+                "smlad {a0}, {u}, {lo}, {a0}",
+                "smlad {a0}, {v}, {x}, {a0}",
+                "ldr {x}, [{q1}], #4",
+                "sxtb16 {lo}, {x}",
+                "sxtb16 {x}, {x}, ror #8",
+                "smlad {a1}, {u}, {lo}, {a1}",
+                "smlad {a1}, {v}, {x}, {a1}",
+                "ldr {u}, [{p}], #4",
+                "ldr {v}, [{p}], #4",
+                "ldr {x}, [{q0}], #4",
+                "sxtb16 {lo}, {x}",
+                "sxtb16 {x}, {x}, ror #8",
+                "smlad {a0}, {u}, {lo}, {a0}",
+                "smlad {a0}, {v}, {x}, {a0}",
+                "ldr {x}, [{q1}], #4",
+                "sxtb16 {lo}, {x}",
+                "sxtb16 {x}, {x}, ror #8",
+                "smlad {a1}, {u}, {lo}, {a1}",
+                "smlad {a1}, {v}, {x}, {a1}",
+                "subs {k}, {k}, #1",
+                "bne 2b",
+                p = inout(reg) p.as_ptr() => _,
+                q0 = inout(reg) w0.as_ptr() => _,
+                q1 = inout(reg) w1.as_ptr() => _,
+                k = inout(reg) pairs => _,
+                a0 = inout(reg) a0,
+                a1 = inout(reg) a1,
+                u = out(reg) _,
+                v = out(reg) _,
+                x = out(reg) _,
+                lo = out(reg) _,
+                options(pure, readonly, nostack)
+            );
+        }
+    }
+    let done = 8 * pairs;
+    let groups = p[done..body]
         .chunks_exact(4)
-        .zip(w0[..body].chunks_exact(4))
-        .zip(w1[..body].chunks_exact(4));
+        .zip(w0[done..body].chunks_exact(4))
+        .zip(w1[done..body].chunks_exact(4));
     for ((pc, c0), c1) in groups {
         let (p02, p13) = (word_i16(&pc[..2]), word_i16(&pc[2..]));
         let (x0, x1) = (word_i8(c0), word_i8(c1));
