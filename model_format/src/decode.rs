@@ -261,7 +261,7 @@ fn validate_tensor(i: u16, t: &Tensor) -> Result<(), FormatError> {
     if t.dtype == DType::I16 && t.zero_point != 0 {
         return bad("int16 tensors have zero point 0");
     }
-    if t.dtype == DType::I16 && t.offset % 2 != 0 {
+    if t.dtype == DType::I16 && !t.offset.is_multiple_of(2) {
         return bad("int16 tensors lie at even arena offsets");
     }
     if t.elements() > 1 << 20 {

@@ -60,7 +60,7 @@ fn command(env: &Env, k: u32) -> Command {
     let base = sim::driver::PurePursuit::new(route).command(env);
     Command {
         steer: base.steer + 0.05 * sim::math::sin(k as f64 * 0.07) as f32,
-        throttle: if (k / 40) % 2 == 0 {
+        throttle: if (k / 40).is_multiple_of(2) {
             base.throttle
         } else {
             0.2

@@ -13,7 +13,7 @@ use crate::fastnet::gemm::{matmul, View};
 /// The `(input row, tap row)` pairs that reach output row `o` of a map whose input side is
 /// `h`, and how many there are.
 fn taps(o: usize, h: usize) -> ([(usize, usize); 2], usize) {
-    if o % 2 == 0 {
+    if o.is_multiple_of(2) {
         // 2 iy - 1 + ky even: ky = 1, iy = o / 2.
         ([(o / 2, 1), (0, 0)], 1)
     } else {
