@@ -4,9 +4,9 @@
 //! (default 2000).
 //!
 //! `cargo run --release -p runtime --example step_profile [STEPS] [int8|int16|FILE.rpol]`
-//! (int8 activations by default; `int16` the exporter's default; or any policy file) (add
-//! `RUSTFLAGS="-C target-cpu=native"` for the AVX2 build). Other load on the machine shows up
-//! in p99 first: compare numbers taken at quiet moments.
+//! (int8 activations by default; `int16` the exporter's default; or any policy file), on the
+//! kernel path the CPU has (detected at run time: AVX-512 VNNI, AVX2 or SSE2; printed first).
+//! Other load on the machine shows up in p99 first: compare numbers taken at quiet moments.
 use runtime::{Policy, FRAME_BYTES};
 use std::time::Instant;
 
@@ -29,6 +29,7 @@ fn main() {
     let arena_bytes = Policy::arena_bytes(&file).unwrap_or_else(|e| panic!("{path}: {e}"));
     let mut arena = vec![0u8; arena_bytes];
     let mut p = Policy::new(&file, &mut arena).unwrap_or_else(|e| panic!("{path}: {e}"));
+    println!("kernel path {}, arena {arena_bytes} bytes", p.kernel_path());
     let kinds: Vec<&'static str> = p
         .file()
         .ops()

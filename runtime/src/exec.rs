@@ -48,7 +48,7 @@ pub(crate) fn as_i8_mut(b: &mut [u8]) -> &mut [i8] {
 /// `Policy::new` aligned, so always for a validated file).
 #[inline(always)]
 pub(crate) fn as_i16(b: &[u8]) -> Option<&[i16]> {
-    if (b.as_ptr() as usize) % 2 != 0 || b.len() % 2 != 0 {
+    if !(b.as_ptr() as usize).is_multiple_of(2) || !b.len().is_multiple_of(2) {
         return None;
     }
     // SAFETY: aligned for i16 and a whole number of them (checked above); every bit pattern
@@ -59,7 +59,7 @@ pub(crate) fn as_i16(b: &[u8]) -> Option<&[i16]> {
 /// [`as_i16`], mutably.
 #[inline(always)]
 pub(crate) fn as_i16_mut(b: &mut [u8]) -> Option<&mut [i16]> {
-    if (b.as_ptr() as usize) % 2 != 0 || b.len() % 2 != 0 {
+    if !(b.as_ptr() as usize).is_multiple_of(2) || !b.len().is_multiple_of(2) {
         return None;
     }
     // SAFETY: as in `as_i16`; the exclusive borrow of `b` is moved into the result.
@@ -190,9 +190,81 @@ fn conv2d_shape(i: &Tensor, o: &Tensor, kernel: u8, stride: u8, pad: u8) -> Conv
     }
 }
 
-/// Runs `op` with kernels `k` (the fast ones on `f`'s path). Returns false when its tensors
-/// did not resolve (never for a validated file).
-pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels, f: Fast) -> bool {
+/// The geometry and weights of a convolution (Conv2d, depthwise or dense; Conv1d) and
+/// whether it is depthwise: the ops whose weights `crate::prepared` may repack; `None` for
+/// any other op or an unresolved tensor id.
+pub(crate) fn conv_weights<'a>(
+    op: &Op<'a>,
+    tensors: &[Tensor],
+) -> Option<(ConvShape, &'a [i8], bool)> {
+    let io = model_format::op_io(op);
+    let i = tensors.get(*io.inputs().first()? as usize)?;
+    let o = tensors.get(io.output as usize)?;
+    match *op {
+        Op::Conv2d {
+            kernel,
+            stride,
+            pad,
+            ref params,
+            ..
+        } => Some((
+            conv2d_shape(i, o, kernel, stride, pad),
+            as_i8(params.weights),
+            false,
+        )),
+        Op::DepthwiseConv2d {
+            kernel,
+            stride,
+            pad,
+            ref params,
+            ..
+        } => Some((
+            conv2d_shape(i, o, kernel, stride, pad),
+            as_i8(params.weights),
+            true,
+        )),
+        Op::Conv1d {
+            kernel,
+            pad,
+            ref params,
+            ..
+        } => Some((
+            conv1d_shape(i, o, kernel, pad),
+            as_i8(params.weights),
+            false,
+        )),
+        _ => None,
+    }
+}
+
+/// Geometry of a Conv1d over `[T, C]`: `[H = T, W = 1, C]` with a k x 1 window.
+fn conv1d_shape(i: &Tensor, o: &Tensor, kernel: u8, pad: u8) -> ConvShape {
+    ConvShape {
+        h: i.shape[0] as usize,
+        w: 1,
+        cin: i.shape[1] as usize,
+        ho: o.shape[0] as usize,
+        wo: 1,
+        cout: o.shape[1] as usize,
+        kh: kernel as usize,
+        kw: 1,
+        stride: 1,
+        pad_h: pad as usize,
+        pad_w: 0,
+    }
+}
+
+/// Runs `op` with kernels `k` (the fast ones on `f`'s path; a dense convolution's weights
+/// as `crate::prepared` repacked them in `wt`, empty where it did not). Returns false when
+/// its tensors did not resolve (never for a validated file).
+pub(crate) fn run(
+    op: &Op<'_>,
+    tensors: &[Tensor],
+    arena: &mut [u8],
+    k: Kernels,
+    f: Fast,
+    wt: &[i16],
+) -> bool {
     let io = model_format::op_io(op);
     let Some(out_t) = tensors.get(io.output as usize) else {
         return false;
@@ -249,9 +321,9 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels,
             };
             let dw = matches!(op, Op::DepthwiseConv2d { .. });
             each_pair!(x, y, |a, b| match (dw, fast) {
-                (false, Some(f)) => f.conv(&s, a, w, &q, &oq, b),
+                (false, Some(f)) => f.conv_prepared(&s, a, w, wt, &q, &oq, b),
                 (false, None) => reference::conv(&s, a, w, &q, &oq, b),
-                (true, Some(f)) => f.depthwise(&s, a, w, &q, &oq, b),
+                (true, Some(f)) => f.depthwise_prepared(&s, a, w, wt, &q, &oq, b),
                 (true, None) => reference::depthwise(&s, a, w, &q, &oq, b),
             });
         }
@@ -284,20 +356,7 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels,
             ref params,
             ..
         } => {
-            // [T, C] is [H = T, W = 1, C] with a k x 1 window.
-            let s = ConvShape {
-                h: i.shape[0] as usize,
-                w: 1,
-                cin: i.shape[1] as usize,
-                ho: o.shape[0] as usize,
-                wo: 1,
-                cout: o.shape[1] as usize,
-                kh: kernel as usize,
-                kw: 1,
-                stride: 1,
-                pad_h: pad as usize,
-                pad_w: 0,
-            };
+            let s = conv1d_shape(i, o, kernel, pad);
             let (w, q, oq) = (
                 as_i8(params.weights),
                 channel_quant(params),
@@ -307,7 +366,7 @@ pub(crate) fn run(op: &Op<'_>, tensors: &[Tensor], arena: &mut [u8], k: Kernels,
                 return false;
             };
             each_pair!(x, y, |a, b| match fast {
-                Some(f) => f.conv(&s, a, w, &q, &oq, b),
+                Some(f) => f.conv_prepared(&s, a, w, wt, &q, &oq, b),
                 None => reference::conv(&s, a, w, &q, &oq, b),
             });
         }

@@ -12,14 +12,16 @@
 //! - [`kernels`]: the int8 and int16-activation kernels (TFLite's int8 and 16x8 schemes with
 //!   gemmlowp's rounding, [`quant`]):
 //!   plain `reference` ones that define the bits and `fast` ones that reproduce them, on
-//!   the [`kernels::KernelPath`] the CPU has (AVX2 detected at run time with the `std`
-//!   feature; chosen at compile time without it).
+//!   the [`kernels::KernelPath`] the CPU has (AVX-512 VNNI, AVX2 or SSE2 on x86_64,
+//!   detected at run time with the `std` feature; chosen at compile time without it).
 //! - [`Error`]: every way loading can fail; stepping cannot fail.
 //!
 //! Guarantees: no allocation, no panic for any file that validated and any input, and no
 //! loop bound that depends on the data, so a step costs the same every time.
 //!
-//! Memory: the arena (the file says how much, [`Policy::arena_bytes`]) and the stack. The
+//! Memory: the arena (the file says how much, [`Policy::arena_bytes`]; on x86_64 it also
+//! holds the weights `Policy::new` repacks for the SIMD kernels, `prepared.rs`) and the
+//! stack. The
 //! kernels' scratch is fixed-size and on the stack: on the Cortex-M4 a step of the paper
 //! preset needs about 20.7 KB of stack and `Policy::new` (the file's validation) about
 //! 38 KB (`bash scripts/embedded-check.sh` measures both; docs/ARCHITECTURE.md, "Memory on
@@ -43,6 +45,7 @@ mod error;
 mod exec;
 pub mod kernels;
 mod policy;
+mod prepared;
 pub mod quant;
 
 pub use decision::Decision;

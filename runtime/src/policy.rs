@@ -6,6 +6,7 @@ use crate::error::Error;
 use crate::exec::{self, range, Kernels};
 use crate::kernels::fast::Fast;
 use crate::kernels::KernelPath;
+use crate::prepared;
 use crate::quant::quantize_f32_to;
 use model_format::{DType, PolicyFile, Tensor, TensorId};
 
@@ -27,6 +28,9 @@ pub const SCALARS: usize = 5;
 pub struct Policy<'a> {
     file: PolicyFile<'a>,
     arena: &'a mut [u8],
+    /// The weights repacked for this target's kernels, after the activations
+    /// (`crate::prepared`; empty off x86_64).
+    prepared: &'a [i16],
     config: ActionConfig,
     state: SteerState,
     /// The file asks for the standstill rule (`obs_features::STANDSTILL_THROTTLE`).
@@ -46,10 +50,19 @@ pub struct Policy<'a> {
 }
 
 impl<'a> Policy<'a> {
-    /// Bytes of arena the file needs (validates the file).
+    /// Bytes of arena the file needs (validates the file): the file's activation arena, plus
+    /// on x86_64 its dense convolutions' weights repacked for the SIMD kernels
+    /// (`crate::prepared`, written once by `new`; 215,041 bytes for the paper network), plus a
+    /// byte of alignment slack for each where the file has int16 tensors.
     pub fn arena_bytes(file: &[u8]) -> Result<usize, Error> {
         let pf = PolicyFile::parse(file)?;
-        Ok(pf.header.arena_bytes as usize + align_slack(&pf))
+        Ok(pf.header.arena_bytes as usize + align_slack(&pf) + prepared::bytes(&pf))
+    }
+
+    /// Bytes of [`Policy::arena_bytes`] that hold the weights repacked for this target's
+    /// kernels (validates the file): 0 off x86_64.
+    pub fn prepared_bytes(file: &[u8]) -> Result<usize, Error> {
+        Ok(prepared::bytes(&PolicyFile::parse(file)?))
     }
 
     /// Validates `file` and prepares it to run in `arena`. Every check happens here: a file
@@ -90,13 +103,16 @@ impl<'a> Policy<'a> {
             0
         };
         let needed = h.arena_bytes;
-        if arena.len() < needed as usize + skip {
+        let extra = prepared::bytes(&pf);
+        if arena.len() < needed as usize + skip + extra {
+            let all = needed as usize + slack + extra;
             return Err(Error::ArenaTooSmall {
-                needed: needed.saturating_add(slack as u32),
+                needed: u32::try_from(all).unwrap_or(u32::MAX),
                 available: arena.len(),
             });
         }
-        let arena = &mut arena[skip..skip + needed as usize];
+        let (arena, rest) = arena[skip..].split_at_mut(needed as usize);
+        let prepared = prepare_region(&pf, rest);
         let io = h.io;
         let r = |id: TensorId| io_range(pf.tensors(), id, needed);
         let (frame, latent, history) = (r(io.frame)?, r(io.latent)?, r(io.history)?);
@@ -107,6 +123,7 @@ impl<'a> Policy<'a> {
         Ok(Policy {
             file: pf,
             arena,
+            prepared,
             config,
             state: config.initial_state(),
             standstill_rule: o.features & model_format::obs_features::STANDSTILL_THROTTLE != 0,
@@ -252,9 +269,14 @@ impl<'a> Policy<'a> {
 
     fn run_ops(&mut self, from: usize, to: usize, after_op: &mut impl FnMut(usize)) {
         let slots = self.file.op_slots();
+        let mut at = prepared::offset_of(&self.file, from);
         for (i, op) in slots.iter().enumerate().take(to).skip(from) {
             if let Some(op) = op {
-                exec::run(op, self.file.tensors(), self.arena, self.kernels, self.fast);
+                let n = prepared::op_len(op, &self.file);
+                let wt = self.prepared.get(at..at + n).unwrap_or(&[]);
+                at += n;
+                let (t, k, f) = (self.file.tensors(), self.kernels, self.fast);
+                exec::run(op, t, self.arena, k, f, wt);
             }
             after_op(i);
         }
@@ -315,6 +337,24 @@ impl<'a> Policy<'a> {
             value,
             value_scale: self.tensor(self.file.header.io.value).scale,
         }
+    }
+}
+
+/// Carves the prepared weights out of `rest` (the arena after the activations, at least
+/// `prepared::bytes` long), from its first even address, and writes them.
+fn prepare_region<'a>(pf: &PolicyFile<'_>, rest: &'a mut [u8]) -> &'a [i16] {
+    let n = prepared::total_len(pf);
+    if n == 0 {
+        return &[];
+    }
+    let skip = rest.as_ptr().align_offset(2).min(1);
+    match rest.get_mut(skip..skip + 2 * n).and_then(exec::as_i16_mut) {
+        Some(wt) => {
+            prepared::fill(pf, wt);
+            wt
+        }
+        // Unreachable: `new` checked the length, and the skip makes the start even.
+        None => &[],
     }
 }
 

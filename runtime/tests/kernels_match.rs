@@ -189,6 +189,42 @@ fn run_conv<A: Act, B: Act>(c: &Conv, depthwise: bool, k: Option<Fast>) -> Vec<B
     out
 }
 
+/// [`run_conv`] with the fast kernels on weights prepared by `fast::prepare` (what a
+/// `Policy` runs: on x86_64 the channels-in-lanes and tap-pair kernels; elsewhere nothing is
+/// prepared and the file's weights run).
+fn run_conv_prepared<A: Act, B: Act>(c: &Conv, depthwise: bool, k: Option<Fast>) -> Vec<B> {
+    let Some(f) = k else {
+        return run_conv::<A, B>(c, depthwise, None);
+    };
+    let mut rng = Rng(c.seed);
+    let s = &c.s;
+    let x = acts::<A>(&mut rng, s.in_len());
+    let w = bytes(
+        &mut rng,
+        if depthwise {
+            s.depthwise_weights()
+        } else {
+            s.dense_weights()
+        },
+    );
+    let fan = if depthwise {
+        s.kh * s.kw
+    } else {
+        s.kh * s.kw * s.cin
+    };
+    let q = Quant::new::<A, B>(&mut rng, s.cout, fan);
+    let oq = out_quant_of::<A, B>(&mut rng);
+    let mut wt = vec![0i16; fast::prepared_len(s, depthwise)];
+    fast::prepare(s, depthwise, &w, &mut wt);
+    let mut out = vec![B::default(); s.out_len()];
+    let (q, o) = (q.q(), &mut out);
+    match depthwise {
+        false => f.conv_prepared(s, &x, &w, &wt, &q, &oq, o),
+        true => f.depthwise_prepared(s, &x, &w, &wt, &q, &oq, o),
+    }
+    out
+}
+
 #[derive(Debug, Clone)]
 struct Fc {
     n: usize,
@@ -334,6 +370,45 @@ same_bits! {
     fc_i16: fc_case() => |c, k| run_fc::<i16, i16>(&c, k);
     fc_i32_from_i16: fc_case() => |c, k| run_fc_i32::<i16>(&c, k);
     add_i16: add_case() => |c, k| run_add::<i16>(&c, k);
+    // On weights prepared as a `Policy` prepares them.
+    conv2d_prepared: conv_case(false, false) => |c, k| run_conv_prepared::<i8, i8>(&c, false, k);
+    conv2d_i16_prepared: conv_case(false, false) => |c, k| run_conv_prepared::<i16, i16>(&c, false, k);
+    conv2d_i8_to_i16_prepared: conv_case(false, false) => |c, k| run_conv_prepared::<i8, i16>(&c, false, k);
+    conv1d_i16_prepared: conv_case(false, true) => |c, k| run_conv_prepared::<i16, i16>(&c, false, k);
+    depthwise_prepared: conv_case(true, false) => |c, k| run_conv_prepared::<i8, i8>(&c, true, k);
+    depthwise_i16_prepared: conv_case(true, false) => |c, k| run_conv_prepared::<i16, i16>(&c, true, k);
+    depthwise_i16_to_i8_prepared: conv_case(true, false) => |c, k| run_conv_prepared::<i16, i8>(&c, true, k);
+}
+
+/// On x86_64 the shapes of the paper network's stem, pointwise and depthwise layers are
+/// prepared (so a `Policy` runs the prepared kernels on them); elsewhere nothing is.
+#[test]
+fn the_paper_layers_are_prepared_on_x86_64_only() {
+    let shape = |h: usize, cin: usize, cout: usize, k: usize, stride: usize| ConvShape {
+        h,
+        w: h,
+        cin,
+        ho: h / stride,
+        wo: h / stride,
+        cout,
+        kh: k,
+        kw: k,
+        stride,
+        pad_h: k / 2,
+        pad_w: k / 2,
+    };
+    let stem = shape(64, 3, 16, 3, 2);
+    let pointwise = shape(4, 240, 40, 1, 1);
+    let dw = shape(8, 96, 96, 3, 2);
+    let x86 = cfg!(target_arch = "x86_64");
+    // Stem: 14 input pairs x 16 channels x 2; pointwise 120 x 48 x 2; depthwise 5 tap pairs
+    // x 96 channels x 2.
+    let expect = |n: usize| if x86 { n } else { 0 };
+    assert_eq!(fast::prepared_len(&stem, false), expect(14 * 16 * 2));
+    assert_eq!(fast::prepared_len(&pointwise, false), expect(120 * 48 * 2));
+    assert_eq!(fast::prepared_len(&dw, true), expect(5 * 96 * 2));
+    // A receptive field past the kernel's patch is not prepared.
+    assert_eq!(fast::prepared_len(&shape(4, 300, 8, 3, 1), false), 0);
 }
 
 /// The reference's output and each path's fast one agree on `c` (int8 and int16).
@@ -375,6 +450,12 @@ fn wide_channels_match() {
             pad_w: if dw { 1 } else { 0 },
         };
         assert_conv_paths_match(&Conv { s, seed }, dw);
+        let c = Conv { s, seed };
+        let r = run_conv::<i16, i16>(&c, dw, None);
+        for f in support::kernel_paths() {
+            let fast = run_conv_prepared::<i16, i16>(&c, dw, Some(f));
+            assert_eq!(r, fast, "prepared, path {} {:?}", f.path(), c.s);
+        }
     }
     // A 3x3 layer too wide for the x86 transposed-weights path (576 x 40): its pixel pairs
     // go through the pair path (the Cortex-M4's for every windowed layer), an odd last
@@ -431,4 +512,63 @@ fn int16_lookup_interpolates_between_samples() {
     }
     assert_eq!(out[0], -25600); // sample 0 exactly
     assert_eq!(out[3], 0); // x = 0 is sample 256
+}
+
+/// Every int16 code through each path's table lookup gives the reference's value, on a
+/// random table whose neighbouring samples differ by up to the whole int16 range (the
+/// interpolation's widest products), in slices of every length mod 16 (the SIMD tail).
+#[test]
+fn int16_lookup_paths_match_on_every_code() {
+    let mut rng = Rng(77);
+    let table: Vec<u8> = (0..513)
+        .flat_map(|_| (rng.next_u64() as i16).to_le_bytes())
+        .collect();
+    // Under Miri (which checks the accesses, not the arithmetic) every 61st code.
+    let x: Vec<i16> = (i16::MIN..=i16::MAX)
+        .step_by(if MIRI { 61 } else { 1 })
+        .collect();
+    let mut want = vec![0i16; x.len()];
+    reference::lut16(&table, &x, &mut want);
+    for f in support::kernel_paths() {
+        let mut got = vec![0i16; x.len()];
+        f.lut16(&table, &x, &mut got);
+        assert_eq!(want, got, "path {}", f.path());
+        for n in 0..17 {
+            let mut short = vec![0i16; n];
+            f.lut16(&table, &x[1000..1000 + n], &mut short);
+            assert_eq!(
+                &want[1000..1000 + n],
+                &short[..],
+                "path {} length {n}",
+                f.path()
+            );
+        }
+    }
+}
+
+/// The prepared depthwise kernel's last block of 9 channels (neither 16 nor exactly 8, the
+/// half-register case) sums all 9: a 128-bit load there once dropped the ninth.
+#[test]
+fn depthwise_prepared_sums_every_channel_of_a_partial_block() {
+    for (c, seed) in [(9usize, 21u64), (25, 22), (24, 23), (8, 24)] {
+        let s = ConvShape {
+            h: 4,
+            w: 4,
+            cin: c,
+            ho: 4,
+            wo: 4,
+            cout: c,
+            kh: 3,
+            kw: 3,
+            stride: 1,
+            pad_h: 1,
+            pad_w: 1,
+        };
+        let case = Conv { s, seed };
+        let r = run_conv::<i16, i16>(&case, true, None);
+        for f in support::kernel_paths() {
+            let got = run_conv_prepared::<i16, i16>(&case, true, Some(f));
+            assert_eq!(r, got, "{c} channels, path {}", f.path());
+        }
+    }
 }

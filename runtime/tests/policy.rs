@@ -256,14 +256,28 @@ fn int16_graphs_have_int16_activations_and_one_byte_of_alignment_slack() {
     for id in [io.latent, io.history, io.scalars] {
         assert_eq!(pf.tensors()[id as usize].dtype, DType::I16);
     }
+    let prepared = Policy::prepared_bytes(&file).unwrap();
     assert_eq!(
         Policy::arena_bytes(&file).unwrap(),
-        pf.header.arena_bytes as usize + 1
+        pf.header.arena_bytes as usize + 1 + prepared
     );
-    // An int8 file needs no slack.
+    // An int8 file needs no slack for its activations.
     let f8 = testgraph::tiny(ActionConfig::Rel05, 3);
     let h8 = PolicyFile::parse(&f8).unwrap().header;
-    assert_eq!(Policy::arena_bytes(&f8).unwrap(), h8.arena_bytes as usize);
+    let prepared8 = Policy::prepared_bytes(&f8).unwrap();
+    assert_eq!(
+        Policy::arena_bytes(&f8).unwrap(),
+        h8.arena_bytes as usize + prepared8
+    );
+    // Weights are prepared on x86_64 only (its SIMD kernels' layout), one byte of slack
+    // included; the Cortex-M4 reads the file's.
+    for p in [prepared, prepared8] {
+        assert_eq!(p > 0, cfg!(target_arch = "x86_64"), "{p} prepared bytes");
+        assert!(
+            p == 0 || p % 2 == 1,
+            "{p}: even entries and one byte of slack"
+        );
+    }
 }
 
 #[test]
@@ -290,11 +304,16 @@ fn kernel_path_is_detected_and_only_available_paths_can_be_forced() {
     #[cfg(target_arch = "x86_64")]
     {
         let avx2 = std::is_x86_feature_detected!("avx2");
+        let avx512 = avx2
+            && std::is_x86_feature_detected!("avx512f")
+            && std::is_x86_feature_detected!("avx512bw")
+            && std::is_x86_feature_detected!("avx512vnni");
         assert_eq!(KernelPath::Avx2.is_available(), avx2);
-        let best = if avx2 {
-            KernelPath::Avx2
-        } else {
-            KernelPath::Sse2
+        assert_eq!(KernelPath::Avx512Vnni.is_available(), avx512);
+        let best = match (avx512, avx2) {
+            (true, _) => KernelPath::Avx512Vnni,
+            (false, true) => KernelPath::Avx2,
+            (false, false) => KernelPath::Sse2,
         };
         assert_eq!(detected, best);
         assert!(KernelPath::Portable.is_available() && KernelPath::Sse2.is_available());
@@ -320,7 +339,10 @@ fn kernel_path_is_detected_and_only_available_paths_can_be_forced() {
         }
     }
     let names: Vec<&str> = KernelPath::ALL.iter().map(|p| p.name()).collect();
-    assert_eq!(names, ["portable", "sse2", "avx2", "arm-dsp"]);
+    assert_eq!(
+        names,
+        ["portable", "sse2", "avx2", "avx512-vnni", "arm-dsp"]
+    );
 }
 
 #[test]

@@ -39,25 +39,31 @@ pub enum KernelPath {
     Sse2,
     /// x86_64 with AVX2 (Haswell and later, Zen and later).
     Avx2,
+    /// x86_64 with AVX-512F, AVX-512BW and AVX-512 VNNI (Ice Lake, Sapphire Rapids and later;
+    /// Zen 4 and later): `vpdpwssd` for the dense layers, AVX2 for the rest.
+    Avx512Vnni,
     /// The Cortex-M4's DSP extension (ARMv7E-M; ARMv7-A/R).
     ArmDsp,
 }
 
 impl KernelPath {
     /// Every path, slowest first.
-    pub const ALL: [KernelPath; 4] = [
+    pub const ALL: [KernelPath; 5] = [
         KernelPath::Portable,
         KernelPath::Sse2,
         KernelPath::Avx2,
+        KernelPath::Avx512Vnni,
         KernelPath::ArmDsp,
     ];
 
-    /// The name benches and logs print: `portable`, `sse2`, `avx2`, `arm-dsp`.
+    /// The name benches and logs print: `portable`, `sse2`, `avx2`, `avx512-vnni`,
+    /// `arm-dsp`.
     pub const fn name(self) -> &'static str {
         match self {
             KernelPath::Portable => "portable",
             KernelPath::Sse2 => "sse2",
             KernelPath::Avx2 => "avx2",
+            KernelPath::Avx512Vnni => "avx512-vnni",
             KernelPath::ArmDsp => "arm-dsp",
         }
     }

@@ -38,6 +38,10 @@ fn why_not(path: KernelPath) -> &'static str {
             "not available on this CPU (is_x86_feature_detected!(\"avx2\") is false): its kernels \
              were not tested against the reference"
         }
+        KernelPath::Avx512Vnni if cfg!(target_arch = "x86_64") => {
+            "not available on this CPU (AVX-512F, AVX-512BW or AVX-512 VNNI not detected): its \
+             kernels were not tested against the reference"
+        }
         KernelPath::ArmDsp => {
             "not available on this CPU (not an ARMv7E-M build): scripts/embedded-check.sh runs it \
              on a Cortex-M4 under QEMU against the host's decisions"

@@ -12,6 +12,13 @@
 //! only path such a build has; the embedded check runs it under QEMU against the host.
 
 use super::{Isa, Pairs, PAIR_OFFSET};
+
+// The depthwise blocks, beside this file (`dot/mod.rs` declares the other paths).
+#[path = "arm_dw.rs"]
+mod arm_dw;
+// The four-row dot product, beside this file too.
+#[path = "arm_dot4.rs"]
+mod arm_dot4;
 use crate::kernels::Act;
 use core::arch::asm;
 
@@ -51,6 +58,30 @@ impl Isa for ArmDsp {
     #[inline(always)]
     fn dot2x2_pair(self, buf: &[i16], n: usize, w0: &[i8], w1: &[i8], bias: [i32; 2]) -> [i32; 4] {
         super::arm_pair::dot2x2_pair(buf, n, w0, w1, bias)
+    }
+    #[inline(always)]
+    fn dw_block<A: Act>(
+        self,
+        x: &[A],
+        w: &[i8],
+        bias: &[u8],
+        win: &[usize; 7],
+        zp: i32,
+        acc: &mut [i32],
+    ) -> bool {
+        arm_dw::dw_block(x, w, bias, win, zp, acc)
+    }
+    #[inline(always)]
+    fn dot2x2_pair_rows(
+        self,
+        buf: &[i16],
+        n: usize,
+        rows: &[i8],
+        bias: &[u8],
+        acc_a: &mut [i32],
+        acc_b: &mut [i32],
+    ) -> usize {
+        super::arm_pair::dot2x2_pair_rows(buf, n, rows, bias, acc_a, acc_b)
     }
 }
 
@@ -204,6 +235,28 @@ fn prepare(p: &mut [i16]) {
     }
 }
 
+/// One group of [`dot2`]'s loop: the activation words `(p0, p2)`, `(p1, p3)` into u, v,
+/// each row's weight word split by `SXTB16` into lo and x, 4 `SMLAD` (8 MACs, 12
+/// instructions).
+macro_rules! group {
+    () => {
+        concat!(
+            "ldr {u}, [{p}], #4\n",
+            "ldr {v}, [{p}], #4\n",
+            "ldr {x}, [{q0}], #4\n",
+            "sxtb16 {lo}, {x}\n",
+            "sxtb16 {x}, {x}, ror #8\n",
+            "smlad {a0}, {u}, {lo}, {a0}\n",
+            "smlad {a0}, {v}, {x}, {a0}\n",
+            "ldr {x}, [{q1}], #4\n",
+            "sxtb16 {lo}, {x}\n",
+            "sxtb16 {x}, {x}, ror #8\n",
+            "smlad {a1}, {u}, {lo}, {a1}\n",
+            "smlad {a1}, {v}, {x}, {a1}\n",
+        )
+    };
+}
+
 /// `Σ p[i] * w[i]` over a vector laid out by [`prepare`], for two rows at once (both rows
 /// share each activation word). The groups of 4 activations go two per pass of an assembly
 /// loop: per pass 4 activation words, 4 weight words, 8 `SXTB16`, 8 `SMLAD` (16 MACs) and
@@ -228,30 +281,8 @@ fn dot2(p: &[i16], w0: &[i8], w1: &[i8]) -> [i32; 2] {
         unsafe {
             asm!(
                 "2:",
-                "ldr {u}, [{p}], #4",
-                "ldr {v}, [{p}], #4",
-                "ldr {x}, [{q0}], #4",
-                "sxtb16 {lo}, {x}",
-                "sxtb16 {x}, {x}, ror #8",
-                "smlad {a0}, {u}, {lo}, {a0}",
-                "smlad {a0}, {v}, {x}, {a0}",
-                "ldr {x}, [{q1}], #4",
-                "sxtb16 {lo}, {x}",
-                "sxtb16 {x}, {x}, ror #8",
-                "smlad {a1}, {u}, {lo}, {a1}",
-                "smlad {a1}, {v}, {x}, {a1}",
-                "ldr {u}, [{p}], #4",
-                "ldr {v}, [{p}], #4",
-                "ldr {x}, [{q0}], #4",
-                "sxtb16 {lo}, {x}",
-                "sxtb16 {x}, {x}, ror #8",
-                "smlad {a0}, {u}, {lo}, {a0}",
-                "smlad {a0}, {v}, {x}, {a0}",
-                "ldr {x}, [{q1}], #4",
-                "sxtb16 {lo}, {x}",
-                "sxtb16 {x}, {x}, ror #8",
-                "smlad {a1}, {u}, {lo}, {a1}",
-                "smlad {a1}, {v}, {x}, {a1}",
+                group!(),
+                group!(),
                 "subs {k}, {k}, #1",
                 "bne 2b",
                 p = inout(reg) p.as_ptr() => _,
@@ -356,12 +387,24 @@ fn dot2x2(p: &[i16], n: usize, w0: &[i8], w1: &[i8]) -> [i32; 4] {
     [a0, a1, b0, b1]
 }
 
-/// Four dot products sharing `p` (laid out by [`prepare`]), as two passes of two rows.
+/// Four dot products sharing `p` (laid out by [`prepare`]): the leading pairs of groups by
+/// `arm_dot4` (all four rows in one pass), the rest (an odd group, a partial one) by [`dot`]
+/// per row; where `arm_dot4` does not apply, two passes of two rows.
 #[inline(always)]
 fn dot4(p: &[i16], w: [&[i8]; 4]) -> [i32; 4] {
-    let [a, b] = dot2(p, w[0], w[1]);
-    let [c, d] = dot2(p, w[2], w[3]);
-    [a, b, c, d]
+    let (mut r, done) = arm_dot4::dot4_pairs(p, w);
+    if done == 0 {
+        let [a, b] = dot2(p, w[0], w[1]);
+        let [c, d] = dot2(p, w[2], w[3]);
+        return [a, b, c, d];
+    }
+    if done < p.len() {
+        // `done` is a multiple of 8: the rest starts at a group of `prepare`'s layout.
+        for (s, row) in r.iter_mut().zip(w) {
+            *s = s.wrapping_add(dot(&p[done..], &row[done..]));
+        }
+    }
+    r
 }
 
 /// One dot product over `p` (laid out by [`prepare`]).

@@ -10,7 +10,11 @@
 //! Cortex-M4 has 12 registers for it (r0-r5, r8-r12, lr): the 4 activations, the 4 sums and
 //! 3 pointers leave one temporary, so each weight word is loaded twice (once per
 //! `SXTB16`), and the loop's end is kept on the stack rather than in a register. Two groups
-//! per iteration halve the loop's cost (3 instructions).
+//! per iteration halve the loop's cost (3 instructions). A block's whole pairs of rows, when
+//! the vectors are whole groups, go through one assembly function instead
+//! ([`dot2x2_pair_rows`]), which has 14 registers: each weight word loaded once, 15
+//! instructions a group, and the biases, sums and counts handled in it (about 20
+//! instructions a row pair where the inlined calls took about 70).
 //!
 //! Every function must equal the scalar wrapping sums of `Isa`'s default methods (the
 //! layout's definition); the embedded check's kernel self-test compares them on the device.
@@ -42,13 +46,17 @@ pub(super) fn widen_pair<A: Act>(a: &[A], b: &[A], zp: i32, buf: &mut [i16]) {
     let (b, buf) = (&b[..n], &mut buf[..2 * n]);
     let body = n - n % 4;
     let zp2 = (zp as u16 as u32).wrapping_mul(0x0001_0001);
+    // Whole groups by `chunks_exact`, whose fixed lengths let the compiler drop the bounds
+    // checks that indexing by group paid (int8: about 40 instructions a group with them).
+    let (head, _) = buf.split_at_mut(2 * body);
+    let groups = head.chunks_exact_mut(8);
     if let (Some(a), Some(b)) = (A::as_i8(a), A::as_i8(b)) {
-        for g in 0..body / 4 {
-            let (wa, wb) = (word_i8(&a[4 * g..]), word_i8(&b[4 * g..]));
-            put(buf, 8 * g, ssub16(sxtb16(wa), zp2));
-            put(buf, 8 * g + 2, ssub16(sxtb16_ror8(wa), zp2));
-            put(buf, 8 * g + 4, ssub16(sxtb16(wb), zp2));
-            put(buf, 8 * g + 6, ssub16(sxtb16_ror8(wb), zp2));
+        for ((d, ga), gb) in groups.zip(a.chunks_exact(4)).zip(b.chunks_exact(4)) {
+            let (wa, wb) = (word_i8(ga), word_i8(gb));
+            put(d, 0, ssub16(sxtb16(wa), zp2));
+            put(d, 2, ssub16(sxtb16_ror8(wa), zp2));
+            put(d, 4, ssub16(sxtb16(wb), zp2));
+            put(d, 6, ssub16(sxtb16_ror8(wb), zp2));
         }
     } else if let (Some(a), Some(b)) = (A::as_i16(a), A::as_i16(b)) {
         // (x0, x1), (x2, x3) -> (x0, x2), (x1, x3); minus the zero point (0 in every
@@ -61,13 +69,13 @@ pub(super) fn widen_pair<A: Act>(a: &[A], b: &[A], zp: i32, buf: &mut [i16]) {
                 (ssub16(e, zp2), ssub16(o, zp2))
             }
         };
-        for g in 0..body / 4 {
-            let (ea, oa) = split(word_i16(&a[4 * g..]), word_i16(&a[4 * g + 2..]));
-            let (eb, ob) = split(word_i16(&b[4 * g..]), word_i16(&b[4 * g + 2..]));
-            put(buf, 8 * g, ea);
-            put(buf, 8 * g + 2, oa);
-            put(buf, 8 * g + 4, eb);
-            put(buf, 8 * g + 6, ob);
+        for ((d, ga), gb) in groups.zip(a.chunks_exact(4)).zip(b.chunks_exact(4)) {
+            let (ea, oa) = split(word_i16(ga), word_i16(&ga[2..]));
+            let (eb, ob) = split(word_i16(gb), word_i16(&gb[2..]));
+            put(d, 0, ea);
+            put(d, 2, oa);
+            put(d, 4, eb);
+            put(d, 6, ob);
         }
     }
     for i in body..n {
@@ -107,7 +115,7 @@ macro_rules! group {
 pub(super) fn dot2x2_pair(buf: &[i16], n: usize, w0: &[i8], w1: &[i8], bias: [i32; 2]) -> [i32; 4] {
     let (buf, w0, w1) = (&buf[..2 * n], &w0[..n], &w1[..n]);
     // LDM needs word-aligned addresses (a fault otherwise, never a wrong sum).
-    assert!(buf.as_ptr() as usize % 4 == 0);
+    assert!((buf.as_ptr() as usize).is_multiple_of(4));
     let groups = n / 4;
     let body = 4 * groups;
     let (mut a0, mut a1, mut b0, mut b1) = (bias[0], bias[1], bias[0], bias[1]);
@@ -182,4 +190,142 @@ pub(super) fn dot2x2_pair(buf: &[i16], n: usize, w0: &[i8], w1: &[i8], bias: [i3
         b1 = b1.wrapping_add(b * x1);
     }
     [a0, a1, b0, b1]
+}
+
+/// What [`rows_asm`] reads, in the order its first `LDM` takes them.
+#[repr(C)]
+struct RowsArgs {
+    acc_a: *mut i32,
+    acc_b: *mut i32,
+    bias: *const u8,
+    pairs: usize,
+    buf: *const i16,
+    n: usize,
+    rows: *const i8,
+}
+
+/// `Isa::dot2x2_pair_rows` for the Cortex-M4: every whole pair of rows of the block through
+/// [`rows_asm`], one call for the block instead of one inlined [`dot2x2_pair`] (with its
+/// bounds checks, bias loads and stores around) per pair. Taken when `n` is a whole number of
+/// groups (every pointwise layer of the paper's network); returns the rows done.
+#[inline(always)]
+pub(super) fn dot2x2_pair_rows(
+    buf: &[i16],
+    n: usize,
+    rows: &[i8],
+    bias: &[u8],
+    acc_a: &mut [i32],
+    acc_b: &mut [i32],
+) -> usize {
+    let pairs = acc_a.len().min(acc_b.len()) / 2;
+    if n == 0 || !n.is_multiple_of(4) || pairs == 0 {
+        return 0;
+    }
+    let (buf, rows, bias) = (&buf[..2 * n], &rows[..2 * pairs * n], &bias[..8 * pairs]);
+    // LDM needs word-aligned addresses (a fault otherwise, never a wrong sum).
+    assert!((buf.as_ptr() as usize).is_multiple_of(4));
+    let args = RowsArgs {
+        acc_a: acc_a.as_mut_ptr(),
+        acc_b: acc_b.as_mut_ptr(),
+        bias: bias.as_ptr(),
+        pairs,
+        buf: buf.as_ptr(),
+        n,
+        rows: rows.as_ptr(),
+    };
+    // SAFETY: `rows_asm` reads `args` and, for each of the `pairs >= 1` row pairs, the
+    // `2 n` i16 of `buf` (word-aligned, asserted), the pair's `2 n` weight bytes (rows
+    // `2k, 2k + 1` of `rows`, within its `2 pairs n`) and 8 bias bytes (within the `8 pairs`
+    // of `bias`), and writes two i32 of `acc_a` and of `acc_b` (both at least `2 pairs` long,
+    // word-aligned as `[i32]` is, which STM needs); `n` is a non-zero multiple of 4, which
+    // the group loop's end test relies on. It restores every callee-saved register.
+    unsafe { rows_asm(&args) };
+    2 * pairs
+}
+
+/// One group of four activations of both pixels (r0-r3 by `LDM` from r10) against both rows:
+/// each row's weight word (from r11, r12) loaded once and split into r9 and r8 (the one
+/// register more a function of its own has), the sums in r4, r5 (pixel a, rows 0 and 1) and r6,
+/// r7 (pixel b): 15 instructions per 16 MACs.
+macro_rules! group2 {
+    () => {
+        concat!(
+            "ldm r10!, {{r0, r1, r2, r3}}\n",
+            "ldr r8, [r11], #4\n",
+            "sxtb16 r9, r8\n",
+            "sxtb16 r8, r8, ror #8\n",
+            "smlad r4, r0, r9, r4\n",
+            "smlad r6, r2, r9, r6\n",
+            "smlad r4, r1, r8, r4\n",
+            "smlad r6, r3, r8, r6\n",
+            "ldr r8, [r12], #4\n",
+            "sxtb16 r9, r8\n",
+            "sxtb16 r8, r8, ror #8\n",
+            "smlad r5, r0, r9, r5\n",
+            "smlad r7, r2, r9, r7\n",
+            "smlad r5, r1, r8, r5\n",
+            "smlad r7, r3, r8, r7\n",
+        )
+    };
+}
+
+// A function of its own in `global_asm!` (not a naked function, stable only after this
+// crate's minimum Rust version), called through the C ABI.
+core::arch::global_asm!(
+    ".pushsection .text.reins_arm_pair_rows,\"ax\",%progbits",
+    ".globl reins_arm_pair_rows",
+    ".p2align 2",
+    ".type reins_arm_pair_rows,%function",
+    ".thumb_func",
+    "reins_arm_pair_rows:",
+    "push {{r4, r5, r6, r7, r8, r9, r10, r11, lr}}",
+    "mov r12, r0",
+    "ldm r12, {{r0, r1, r2, r3, r4, r5, r6}}",
+    "sub sp, #24",
+    // [sp]: acc_a, acc_b, bias, pairs left, buf, n.
+    "stm sp, {{r0, r1, r2, r3, r4, r5}}",
+    // r12: the next row pair's first row.
+    "mov r12, r6",
+    "1:",
+    "ldr r4, [r2], #4",
+    "ldr r5, [r2], #4",
+    "str r2, [sp, #8]",
+    "mov r6, r4",
+    "mov r7, r5",
+    "ldrd r10, r8, [sp, #16]",
+    "mov r11, r12",
+    "add r12, r11, r8",
+    "add lr, r10, r8, lsl #2",
+    "tst r8, #4",
+    "beq 2f",
+    group2!(),
+    "cmp r10, lr",
+    "beq 3f",
+    "2:",
+    group2!(),
+    group2!(),
+    "cmp r10, lr",
+    "bne 2b",
+    "3:",
+    "ldm sp, {{r0, r1, r2, r3}}",
+    "stm r0!, {{r4, r5}}",
+    "stm r1!, {{r6, r7}}",
+    "subs r3, r3, #1",
+    "stm sp, {{r0, r1, r2, r3}}",
+    "bne 1b",
+    "add sp, #24",
+    "pop {{r4, r5, r6, r7, r8, r9, r10, r11, pc}}",
+    ".size reins_arm_pair_rows, . - reins_arm_pair_rows",
+    ".popsection",
+);
+
+extern "C" {
+    /// The row pairs of [`dot2x2_pair_rows`]. A function of its own (`global_asm!`), so that
+    /// all of r0-r12 and lr are its own (r6 and r7 are not available to `asm!`): 4
+    /// activations, 4 sums, 2 weight temporaries, the activation and two row cursors and the
+    /// groups' end. The block's cursors (outputs, biases, pairs left) and constants (`buf`,
+    /// `n`) live in a 24-byte frame on the stack and come back by one `LDM` per row pair. The
+    /// groups go two per loop pass after an odd first one.
+    #[link_name = "reins_arm_pair_rows"]
+    fn rows_asm(args: *const RowsArgs);
 }

@@ -13,10 +13,10 @@
 //! - `arm_dsp.rs`: the Cortex-M4's DSP dual 16-bit multiply-accumulate (`SMLAD`), on the
 //!   targets `build.rs` marks `reins_arm_dsp` (and there only: the device's flash holds one
 //!   implementation);
-//! - `transposed.rs`: the x86 matrix-vector products against transposed weights (SSE2 and
-//!   AVX2) that windowed convolutions use.
-//!
-//! AVX-512 (BW/VNNI): not implemented.
+//! - `avx512.rs`: x86_64 with AVX-512F/BW and VNNI (`vpdpwssd`), the same way, for the long
+//!   inner products and the transposed blocks; the rest of its path is AVX2's;
+//! - `transposed.rs`: the x86 matrix-vector products against transposed weights (SSE2,
+//!   AVX2, AVX-512) that the prepared dense convolutions use.
 //!
 //! Every implementation must equal the scalar `Σ p[i] * w[i]` with wrapping i32 sums, which
 //! is what [`super::reference`] computes: each product is exact in i32 and the sums wrap, so
@@ -29,6 +29,8 @@ mod arm_dsp;
 mod arm_pair;
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 #[cfg(not(reins_arm_dsp))]
 mod portable;
 #[cfg(target_arch = "x86_64")]
@@ -40,6 +42,8 @@ pub(crate) mod transposed;
 pub(crate) use arm_dsp::ArmDsp;
 #[cfg(target_arch = "x86_64")]
 pub(crate) use avx2::Avx2;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use avx512::Avx512;
 #[cfg(not(reins_arm_dsp))]
 pub(crate) use portable::Portable;
 #[cfg(target_arch = "x86_64")]
@@ -227,6 +231,48 @@ pub(crate) trait Isa: Copy {
             mac(i, buf[2 * i], buf[2 * i + 1]);
         }
         r
+    }
+
+    /// [`Isa::dot2x2_pair`] for the leading whole pairs of rows of a block, written into
+    /// the sums: with `rows` the block's rows (`n` bytes each, row `c` at `rows[c n..]`) and
+    /// `bias` their biases (i32 LE), for each pair `c, c + 1` done, `acc_a[c], acc_a[c + 1],
+    /// acc_b[c], acc_b[c + 1]` get `dot2x2_pair(buf, n, row c, row c + 1, [bias c, bias
+    /// c + 1])`. Returns how many rows were done (even; none here: the caller goes on pair by
+    /// pair from there).
+    #[inline(always)]
+    fn dot2x2_pair_rows(
+        self,
+        buf: &[i16],
+        n: usize,
+        rows: &[i8],
+        bias: &[u8],
+        acc_a: &mut [i32],
+        acc_b: &mut [i32],
+    ) -> usize {
+        let _ = (buf, n, rows, bias, acc_a, acc_b);
+        0
+    }
+
+    /// A depthwise block's whole groups of [`DW_GROUP`] channels over one window, from
+    /// their biases, where the path has it: with `win` `[xi, wi, ny, nx, xrow, wrow, c]`
+    /// (the first group's first tap in `x` and `w`, `ny` kernel rows of `nx` taps, the steps
+    /// between input rows, kernel rows and taps) and `bias` the block's biases (i32 LE),
+    /// `acc[k] = bias(k) + Σ (x[t + k] - zp) * w[u + k]` over the taps (`t = xi + ty xrow +
+    /// tx c`, `u = wi + ty wrow + tx c`) for `k < acc.len() / DW_GROUP * DW_GROUP`, as
+    /// [`dw_mac`] per tap. Returns whether it did (never here: the caller goes group by
+    /// group).
+    #[inline(always)]
+    fn dw_block<A: Act>(
+        self,
+        x: &[A],
+        w: &[i8],
+        bias: &[u8],
+        win: &[usize; 7],
+        zp: i32,
+        acc: &mut [i32],
+    ) -> bool {
+        let _ = (x, w, bias, win, zp, acc);
+        false
     }
 
     /// `requant::requant_lean` on leading whole groups of channels with SIMD (none here);

@@ -43,11 +43,35 @@ pub(crate) trait Transposed: Isa {
     /// [`transpose`] with `coutp` padded channels. Wrapping sums (each `pmaddwd` pair is
     /// exact: `|x| <= 32768`, `|w| <= 128`, so a pair sums to at most 2^23).
     fn block(self, p: &[i16], wt: &[i16], coutp: usize, cb: usize, acc: &mut [i32; CB]);
+
+    /// [`Transposed::block`] for [`PX`] pixels at once: `acc[j]` takes the patch at
+    /// `p[j * stride..][..len]` (`len` even), so that each weight load serves every pixel.
+    /// The default runs `block` per pixel.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn block_px(
+        self,
+        p: &[i16],
+        stride: usize,
+        len: usize,
+        wt: &[i16],
+        coutp: usize,
+        cb: usize,
+        acc: &mut [[i32; CB]; PX],
+    ) {
+        for (j, a) in acc.iter_mut().enumerate() {
+            self.block(&p[j * stride..][..len], wt, coutp, cb, a);
+        }
+    }
 }
+
+/// Pixels [`Transposed::block_px`] takes together: 4 x 16 channels are 8 AVX2 accumulators,
+/// half the registers, the rest for the weights and broadcasts.
+pub const PX: usize = 4;
 
 /// Checks the block's reads are in range and returns the number of input pairs `kp`.
 #[inline(always)]
-fn pairs_in_range(p: &[i16], wt: &[i16], coutp: usize, cb: usize) -> usize {
+pub(super) fn pairs_in_range(p: &[i16], wt: &[i16], coutp: usize, cb: usize) -> usize {
     let kp = p.len() / 2;
     assert!(cb + CB <= coutp && (kp == 0 || wt.len() >= ((kp - 1) * coutp + cb + CB) * 2));
     kp
@@ -111,6 +135,82 @@ impl Transposed for Avx2 {
         // SAFETY: `self` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
         // (run time with `std`, the build's target features without): this CPU has it.
         unsafe { block_avx2(p, wt, coutp, cb, acc) }
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn block_px(
+        self,
+        p: &[i16],
+        stride: usize,
+        len: usize,
+        wt: &[i16],
+        coutp: usize,
+        cb: usize,
+        acc: &mut [[i32; CB]; PX],
+    ) {
+        // SAFETY: this CPU has AVX2, as in `block`.
+        unsafe { block_px_avx2(p, stride, len, wt, coutp, cb, acc) }
+    }
+}
+
+/// [`Transposed::block_px`] with 256-bit registers: per input pair, two weight loads (16
+/// channels) shared by the [`PX`] pixels' broadcasts, 8 independent accumulators.
+///
+/// # Safety
+/// The CPU must have AVX2. Call it from an AVX2 entry (see `dot/avx2.rs`).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn block_px_avx2(
+    p: &[i16],
+    stride: usize,
+    len: usize,
+    wt: &[i16],
+    coutp: usize,
+    cb: usize,
+    acc: &mut [[i32; CB]; PX],
+) {
+    let kp = pairs_in_range(&p[(PX - 1) * stride..][..len], wt, coutp, cb);
+    assert!(len.is_multiple_of(2) && stride.is_multiple_of(2));
+    // SAFETY: AVX2 by the contract. Pixel j's pair k reads p[j * stride + 2k..][..2], inside
+    // `p` by the slice above (`(PX - 1) * stride + len <= p.len()`, 2k + 2 <= len); the
+    // weights as in `block_avx2` (`pairs_in_range`); acc is PX x CB i32.
+    unsafe {
+        let pp = p.as_ptr() as *const i32;
+        let st = stride / 2;
+        let mut wp = wt.as_ptr().add(cb * 2);
+        // Macros, not closures: a closure has no target features of its own (`dot/avx2.rs`).
+        macro_rules! ld {
+            ($j:expr, $h:expr) => {
+                _mm256_loadu_si256(acc[$j].as_ptr().add(8 * $h) as *const __m256i)
+            };
+        }
+        let (mut a0, mut a1, mut a2, mut a3) = (ld!(0, 0), ld!(0, 1), ld!(1, 0), ld!(1, 1));
+        let (mut a4, mut a5, mut a6, mut a7) = (ld!(2, 0), ld!(2, 1), ld!(3, 0), ld!(3, 1));
+        for k in 0..kp {
+            let w0 = _mm256_loadu_si256(wp as *const __m256i);
+            let w1 = _mm256_loadu_si256(wp.add(16) as *const __m256i);
+            let x0 = _mm256_set1_epi32(pp.add(k).read_unaligned());
+            a0 = _mm256_add_epi32(a0, _mm256_madd_epi16(x0, w0));
+            a1 = _mm256_add_epi32(a1, _mm256_madd_epi16(x0, w1));
+            let x1 = _mm256_set1_epi32(pp.add(st + k).read_unaligned());
+            a2 = _mm256_add_epi32(a2, _mm256_madd_epi16(x1, w0));
+            a3 = _mm256_add_epi32(a3, _mm256_madd_epi16(x1, w1));
+            let x2 = _mm256_set1_epi32(pp.add(2 * st + k).read_unaligned());
+            a4 = _mm256_add_epi32(a4, _mm256_madd_epi16(x2, w0));
+            a5 = _mm256_add_epi32(a5, _mm256_madd_epi16(x2, w1));
+            let x3 = _mm256_set1_epi32(pp.add(3 * st + k).read_unaligned());
+            a6 = _mm256_add_epi32(a6, _mm256_madd_epi16(x3, w0));
+            a7 = _mm256_add_epi32(a7, _mm256_madd_epi16(x3, w1));
+            wp = wp.add(coutp * 2);
+        }
+        for (j, [lo, hi]) in [[a0, a1], [a2, a3], [a4, a5], [a6, a7]]
+            .into_iter()
+            .enumerate()
+        {
+            _mm256_storeu_si256(acc[j].as_mut_ptr() as *mut __m256i, lo);
+            _mm256_storeu_si256(acc[j].as_mut_ptr().add(8) as *mut __m256i, hi);
+        }
     }
 }
 

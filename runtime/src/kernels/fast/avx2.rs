@@ -26,6 +26,21 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
 /// # Safety
 /// The CPU must have AVX2 (the caller holds an [`Avx2`]).
 #[target_feature(enable = "avx2")]
+pub(super) unsafe fn conv_packed<A: Act, B: Act>(
+    i: Avx2,
+    s: &ConvShape,
+    x: &[A],
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) {
+    super::packed::conv(i, s, x, wt, q, oq, out)
+}
+
+/// # Safety
+/// The CPU must have AVX2 (the caller holds an [`Avx2`]).
+#[target_feature(enable = "avx2")]
 pub(super) unsafe fn depthwise<A: Act, B: Act>(
     i: Avx2,
     s: &ConvShape,
@@ -36,6 +51,22 @@ pub(super) unsafe fn depthwise<A: Act, B: Act>(
     out: &mut [B],
 ) {
     super::depthwise::depthwise(i, s, x, w, q, oq, out)
+}
+
+/// # Safety
+/// The CPU must have AVX2 (the caller holds an [`Avx2`]).
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn depthwise_packed<A: Act, B: Act>(
+    i: Avx2,
+    s: &ConvShape,
+    x: &[A],
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) {
+    // SAFETY: AVX2 by this function's contract, and this is an AVX2 entry.
+    unsafe { super::depthwise_x86::depthwise(i, s, x, wt, q, oq, out) }
 }
 
 /// # Safety
@@ -76,6 +107,10 @@ pub(super) unsafe fn fc_i32<A: Act>(
 /// The CPU must have AVX2 (the caller holds an [`Avx2`]).
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn add<A: Act>(_: Avx2, p: &AddParams, a: &[A], b: &[A], out: &mut [A]) {
+    if let (Some(a16), Some(b16), Some(o16)) = (A::as_i16(a), A::as_i16(b), A::as_i16_mut(out)) {
+        // SAFETY: AVX2 by this function's contract, and this is an AVX2 entry.
+        return unsafe { super::add_x86::add16(p, a16, b16, o16) };
+    }
     super::add::add(p, a, b, out)
 }
 
@@ -90,5 +125,6 @@ pub(super) unsafe fn lut(_: Avx2, table: &[u8; 256], x: &[i8], out: &mut [i8]) {
 /// The CPU must have AVX2 (the caller holds an [`Avx2`]).
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn lut16(_: Avx2, table: &[u8], x: &[i16], out: &mut [i16]) {
-    reference::lut16(table, x, out)
+    // SAFETY: AVX2 by this function's contract, and this is an AVX2 entry.
+    unsafe { super::lut_x86::lut16(table, x, out) }
 }

@@ -4,12 +4,12 @@
 //! Output pixels go in pairs along a row where the patch fits (two patches against each
 //! weight row once; the Cortex-M4: 2 rows x 2 pixels per `SMLAD` pass), the rest one at a
 //! time. On x86_64 a windowed layer whose transposed weights fit on the stack takes
-//! [`transposed`] instead (16 output channels in SIMD lanes), which measured faster for the
+//! `packed.rs` instead (16 output channels in SIMD lanes), which measured faster for the
 //! stem's short field and few channels. Every strategy must equal
 //! [`crate::kernels::reference::conv`] bit for bit.
 
-use super::pointwise::{is_pointwise, pointwise};
-use super::rows::{load_bias, rows_into, rows_into2, Scratch};
+use super::pointwise::{fused_pair, is_pointwise, pointwise};
+use super::rows::{load_bias, rows_into, rows_into2, Matrix, Scratch};
 use super::{ACC, PATCH};
 #[cfg(target_arch = "x86_64")]
 use crate::kernels::dot::transposed::{self as tr, Transposed};
@@ -69,8 +69,60 @@ pub(super) fn conv<I: Isa, A: Act, B: Act>(
     // would add a scalar tail per row, so there it is taken only when the field is whole
     // SIMD steps anyway.
     let pair = padded <= PAIR_OFFSET && (I::PAIRS == Pairs::Rows2x2 || field == padded);
-    for oy in 0..s.ho {
-        let mut ox = 0;
+    // The fused path (`Isa::FUSED`: the Cortex-M4) takes pairs through the pointwise
+    // kernel's `fused_pair`, with the two patches widened, zero-extended to whole groups of
+    // four and interleaved as `Isa::widen_pair` lays them out: its row sweep needs rows of
+    // whole groups, so a field that is not (the stem's 27) gets its weights copied with a
+    // zero column per row (the zero activations would cancel anything, the copy keeps the
+    // rows' stride).
+    let np = field.div_ceil(4) * 4;
+    let mut wpad = [0i8; FUSED_WEIGHTS];
+    let fused = I::FUSED && np <= FUSED_FIELD && (np == field || s.cout * np <= FUSED_WEIGHTS);
+    if fused {
+        let (_, rest) = sc.p.split_at_mut(2 * FUSED_FIELD);
+        rest.fill(0);
+        if np != field {
+            for (d, r) in wpad
+                .chunks_exact_mut(np)
+                .zip(w.chunks_exact(field))
+                .take(s.cout)
+            {
+                d[..field].copy_from_slice(r);
+            }
+        }
+    }
+    let wm = if !fused || np == field {
+        w
+    } else {
+        &wpad[..s.cout * np]
+    };
+    // Pairs of consecutive pixels in raster order (across rows too: a Conv1d's output is
+    // one column), the odd last one left to the loops below.
+    let mut done = 0;
+    while fused && done + 2 <= s.ho * s.wo {
+        let (buf, rest) = sc.p.split_at_mut(2 * FUSED_FIELD);
+        let (ta, tb) = rest.split_at_mut(FUSED_FIELD);
+        let (i, j) = (done, done + 1);
+        fill_patch(s, x, oq.in_zp, i / s.wo, i % s.wo, &mut ta[..field]);
+        fill_patch(s, x, oq.in_zp, j / s.wo, j % s.wo, &mut tb[..field]);
+        isa.widen_pair(&ta[..np], &tb[..np], 0, &mut buf[..2 * np]);
+        let o = &mut out[i * s.cout..][..2 * s.cout];
+        let (oa, ob) = o.split_at_mut(s.cout);
+        let m = Matrix {
+            w: wm,
+            q,
+            n: np,
+            cout: s.cout,
+        };
+        fused_pair(isa, &mut sc, m, oq, &mut rq, oa, ob);
+        done += 2;
+    }
+    let (oy0, ox0) = match s.wo {
+        0 => (s.ho, 0),
+        wo => (done / wo, done % wo),
+    };
+    for oy in oy0..s.ho {
+        let mut ox = if oy == oy0 { ox0 } else { 0 };
         while ox < s.wo {
             if pair && ox + 1 < s.wo {
                 fill_patch(s, x, oq.in_zp, oy, ox, &mut sc.p[..field]);
@@ -122,8 +174,17 @@ pub(super) fn conv<I: Isa, A: Act, B: Act>(
     }
 }
 
+/// The longest field (whole groups of four) the fused pairs take: their interleaved patches
+/// and the two patches they are built from share the scratch's `p` (`4 * FUSED_FIELD` i16).
+const FUSED_FIELD: usize = PATCH / 4;
+/// The most weight bytes copied (on the stack) to give a field that is not whole groups of
+/// four its zero column.
+const FUSED_WEIGHTS: usize = 1024;
+
 /// [`conv`] on x86_64: windowed layers whose transposed weights fit on the stack go through
-/// [`transposed`]; pointwise layers measured faster with `dot4` rows.
+/// [`super::packed`] (transposed per call here; a policy's are prepared once, in the arena);
+/// pointwise layers on the file's rows measured faster with `dot4` rows than transposing per
+/// call.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub(super) fn conv_x86<I: Transposed, A: Act, B: Act>(
@@ -135,57 +196,28 @@ pub(super) fn conv_x86<I: Transposed, A: Act, B: Act>(
     oq: &OutQuant,
     out: &mut [B],
 ) {
-    let field = s.kh * s.kw * s.cin;
-    if !is_pointwise(s) && field < PATCH && tr::entries(field, s.cout) <= tr::TW {
+    let n = super::packed::entries(s);
+    if !is_pointwise(s) && n > 0 && n <= tr::TW {
         check(s, x, w, q, out);
-        return transposed(isa, s, x, w, q, oq, out);
+        let mut wt = [0i16; tr::TW];
+        super::packed::prepare(s, w, &mut wt);
+        return super::packed::conv(isa, s, x, &wt[..n], q, oq, out);
     }
     conv(isa, s, x, w, q, oq, out)
-}
-
-/// x86_64 windowed convolution against the weights transposed once per call (`tr`): per
-/// output pixel the receptive field is widened once, then swept by blocks of [`tr::CB`]
-/// channels held in SIMD lanes.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn transposed<I: Transposed, A: Act, B: Act>(
-    isa: I,
-    s: &ConvShape,
-    x: &[A],
-    w: &[i8],
-    q: &ChannelQuant<'_>,
-    oq: &OutQuant,
-    out: &mut [B],
-) {
-    let mut sc = Scratch::new();
-    let mut rq = ChannelParams::new();
-    let field = s.kh * s.kw * s.cin;
-    let mut wt = [0i16; tr::TW];
-    tr::transpose(w, field, s.cout, &mut wt);
-    let coutp = tr::padded_cout(s.cout);
-    let even = field.div_ceil(2) * 2;
-    sc.p[field..even].fill(0);
-    for oy in 0..s.ho {
-        for ox in 0..s.wo {
-            fill_patch(s, x, oq.in_zp, oy, ox, &mut sc.p[..field]);
-            let o = &mut out[(oy * s.wo + ox) * s.cout..][..s.cout];
-            for cb in (0..s.cout).step_by(tr::CB) {
-                let nb = (s.cout - cb).min(tr::CB);
-                let mut acc = [0i32; tr::CB];
-                load_bias(q, cb, &mut acc[..nb]);
-                isa.block(&sc.p[..even], &wt, coutp, cb, &mut acc);
-                rq.apply(isa, q, cb, s.cout, &acc[..nb], oq, &mut o[cb..]);
-            }
-        }
-    }
 }
 
 /// Writes the receptive field of output pixel `(oy, ox)` into `patch` (`kh * kw * cin`
 /// long) in weight order `[ky][kx][ci]`, widened as `x - zp`, padding as 0. Rows fully
 /// inside the input are one contiguous run of `kw * cin` activations.
 #[inline(always)]
-fn fill_patch<A: Act>(s: &ConvShape, x: &[A], zp: i32, oy: usize, ox: usize, patch: &mut [i16]) {
+pub(super) fn fill_patch<A: Act>(
+    s: &ConvShape,
+    x: &[A],
+    zp: i32,
+    oy: usize,
+    ox: usize,
+    patch: &mut [i16],
+) {
     let row_span = s.kw * s.cin;
     let (y0, y1) = s.taps_y(oy);
     let (x0, x1) = s.taps_x(ox);

@@ -145,7 +145,21 @@ fn fused<I: Isa, A: Act, B: Act>(
             };
             for c0 in (0..c).step_by(DW) {
                 let acc = &mut acc[..(c - c0).min(DW)];
+                // The path's block for the whole groups where it has one (the Cortex-M4).
+                let at = [
+                    win.xi + c0,
+                    win.wi + c0,
+                    win.ny,
+                    win.nx,
+                    win.xrow,
+                    win.wrow,
+                    win.c,
+                ];
+                let bias = &q.bias[4 * c0..];
                 let mut g = 0;
+                if isa.dw_block(x, w, bias, &at, oq.in_zp, acc) {
+                    g = acc.len() / DW_GROUP * DW_GROUP;
+                }
                 while g + DW_GROUP <= acc.len() {
                     let r = group(&win, x, w, q, c0 + g, oq.in_zp);
                     acc[g..g + DW_GROUP].copy_from_slice(&r);

@@ -8,7 +8,9 @@
 //! a chunk of a fully connected layer's input.
 //!
 //! One file per op: `conv.rs` (dense convolutions: the windowed KxK ones, the stem and
-//! Conv1d among them, and the choice of strategy), `pointwise.rs`, `depthwise.rs`, `fc.rs`,
+//! Conv1d among them, and the choice of strategy), `packed.rs` (x86_64: dense convolutions
+//! against weights prepared in channels-in-lanes order), `depthwise_x86.rs` (AVX2 against
+//! taps prepared in pairs), `pointwise.rs`, `depthwise.rs`, `fc.rs`,
 //! `add.rs` (the table lookups are the reference's own code, compiled per path); `rows.rs` holds what they share (the scratch, the row sweeps). This file holds
 //! [`Fast`], the kernels bound to one [`KernelPath`], and the dispatch to each path.
 //!
@@ -19,10 +21,20 @@
 
 mod add;
 #[cfg(target_arch = "x86_64")]
+mod add_x86;
+#[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 mod conv;
 mod depthwise;
+#[cfg(target_arch = "x86_64")]
+mod depthwise_x86;
 mod fc;
+#[cfg(target_arch = "x86_64")]
+mod lut_x86;
+#[cfg(target_arch = "x86_64")]
+mod packed;
 mod pointwise;
 mod rows;
 
@@ -31,7 +43,7 @@ use super::dot::ArmDsp;
 #[cfg(not(reins_arm_dsp))]
 use super::dot::Portable;
 #[cfg(target_arch = "x86_64")]
-use super::dot::{Avx2, Sse2};
+use super::dot::{Avx2, Avx512, Sse2};
 use super::requant::BLOCK;
 use super::{reference, Act, AddParams, ChannelQuant, ConvShape, KernelPath, OutQuant};
 
@@ -60,6 +72,8 @@ enum Token {
     Sse2(Sse2),
     #[cfg(target_arch = "x86_64")]
     Avx2(Avx2),
+    #[cfg(target_arch = "x86_64")]
+    Avx512(Avx512),
     #[cfg(reins_arm_dsp)]
     ArmDsp(ArmDsp),
 }
@@ -76,6 +90,8 @@ impl Fast {
             KernelPath::Sse2 => Token::Sse2(Sse2),
             #[cfg(target_arch = "x86_64")]
             KernelPath::Avx2 => Token::Avx2(Avx2::new()?),
+            #[cfg(target_arch = "x86_64")]
+            KernelPath::Avx512Vnni => Token::Avx512(Avx512::new()?),
             #[cfg(reins_arm_dsp)]
             KernelPath::ArmDsp => Token::ArmDsp(ArmDsp),
             _ => return None,
@@ -88,9 +104,10 @@ impl Fast {
     /// `build.rs` marks; portable elsewhere.
     pub fn detect() -> Fast {
         #[cfg(target_arch = "x86_64")]
-        let token = match Avx2::new() {
-            Some(a) => Token::Avx2(a),
-            None => Token::Sse2(Sse2),
+        let token = match (Avx512::new(), Avx2::new()) {
+            (Some(a), _) => Token::Avx512(a),
+            (None, Some(a)) => Token::Avx2(a),
+            (None, None) => Token::Sse2(Sse2),
         };
         #[cfg(reins_arm_dsp)]
         let token = Token::ArmDsp(ArmDsp);
@@ -108,6 +125,8 @@ impl Fast {
             Token::Sse2(_) => KernelPath::Sse2,
             #[cfg(target_arch = "x86_64")]
             Token::Avx2(_) => KernelPath::Avx2,
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx512(_) => KernelPath::Avx512Vnni,
             #[cfg(reins_arm_dsp)]
             Token::ArmDsp(_) => KernelPath::ArmDsp,
         }
@@ -135,8 +154,52 @@ impl Fast {
                 // (run time with `std`, the build's target features without): this CPU has it.
                 unsafe { avx2::conv(i, s, x, w, q, oq, out) }
             }
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx512(i) => {
+                // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+                // AVX-512F/BW/VNNI and AVX2: this CPU has them.
+                unsafe { avx512::conv(i, s, x, w, q, oq, out) }
+            }
             #[cfg(reins_arm_dsp)]
             Token::ArmDsp(i) => conv::conv(i, s, x, w, q, oq, out),
+        }
+    }
+
+    /// [`Fast::conv`] with the weights also prepared by [`prepare`] (`wt`, [`prepared_len`]
+    /// entries): the x86_64 paths run the channels-in-lanes kernel on them, the others (and
+    /// a `wt` too short for `s`) the file's rows `w`. Same bits.
+    #[allow(clippy::too_many_arguments)]
+    pub fn conv_prepared<A: Act, B: Act>(
+        self,
+        s: &ConvShape,
+        x: &[A],
+        w: &[i8],
+        wt: &[i16],
+        q: &ChannelQuant<'_>,
+        oq: &OutQuant,
+        out: &mut [B],
+    ) {
+        let n = prepared_len(s, false);
+        if n == 0 || wt.len() < n {
+            return self.conv(s, x, w, q, oq, out);
+        }
+        match self.0 {
+            #[cfg(target_arch = "x86_64")]
+            Token::Sse2(i) => packed::conv(i, s, x, wt, q, oq, out),
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx2(i) => {
+                // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
+                // (run time with `std`, the build's target features without): this CPU has it.
+                unsafe { avx2::conv_packed(i, s, x, wt, q, oq, out) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx512(i) => {
+                // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+                // AVX-512F/BW/VNNI and AVX2: this CPU has them.
+                unsafe { avx512::conv_packed(i, s, x, wt, q, oq, out) }
+            }
+            #[allow(unreachable_patterns)]
+            _ => self.conv(s, x, w, q, oq, out),
         }
     }
 
@@ -161,8 +224,48 @@ impl Fast {
                 // (run time with `std`, the build's target features without): this CPU has it.
                 unsafe { avx2::depthwise(i, s, x, w, q, oq, out) }
             }
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx512(i) => {
+                // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+                // AVX-512F/BW/VNNI and AVX2: this CPU has them.
+                unsafe { avx2::depthwise(i.avx2(), s, x, w, q, oq, out) }
+            }
             #[cfg(reins_arm_dsp)]
             Token::ArmDsp(i) => depthwise::depthwise(i, s, x, w, q, oq, out),
+        }
+    }
+
+    /// [`Fast::depthwise`] with the weights also prepared by [`prepare`] (`wt`): AVX2 runs
+    /// the tap-pair kernel on them (`depthwise_x86.rs`), the other paths (and a `wt` too
+    /// short for `s`) the file's weights `w`. Same bits.
+    #[allow(clippy::too_many_arguments)]
+    pub fn depthwise_prepared<A: Act, B: Act>(
+        self,
+        s: &ConvShape,
+        x: &[A],
+        w: &[i8],
+        wt: &[i16],
+        q: &ChannelQuant<'_>,
+        oq: &OutQuant,
+        out: &mut [B],
+    ) {
+        let n = prepared_len(s, true);
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (n, wt);
+        match self.0 {
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx2(i) if n > 0 && wt.len() >= n => {
+                // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
+                // (run time with `std`, the build's target features without): this CPU has it.
+                unsafe { avx2::depthwise_packed(i, s, x, wt, q, oq, out) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx512(i) if n > 0 && wt.len() >= n => {
+                // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+                // AVX-512F/BW/VNNI and AVX2: this CPU has them.
+                unsafe { avx512::depthwise_packed(i, s, x, wt, q, oq, out) }
+            }
+            _ => self.depthwise(s, x, w, q, oq, out),
         }
     }
 
@@ -189,6 +292,12 @@ impl Fast {
                 // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
                 // (run time with `std`, the build's target features without): this CPU has it.
                 unsafe { avx2::fc(i, n, cout, x, w, q, oq, out) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx512(i) => {
+                // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+                // AVX-512F/BW/VNNI and AVX2: this CPU has them.
+                unsafe { avx512::fc(i, n, cout, x, w, q, oq, out) }
             }
             #[cfg(reins_arm_dsp)]
             Token::ArmDsp(i) => fc::fc(i, n, cout, x, w, q, oq, out),
@@ -219,13 +328,20 @@ impl Fast {
                 // (run time with `std`, the build's target features without): this CPU has it.
                 unsafe { avx2::fc_i32(i, n, cout, x, w, q, in_zp, out) }
             }
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx512(i) => {
+                // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+                // AVX-512F/BW/VNNI and AVX2: this CPU has them.
+                unsafe { avx512::fc_i32(i, n, cout, x, w, q, in_zp, out) }
+            }
             #[cfg(reins_arm_dsp)]
             Token::ArmDsp(i) => fc::fc_i32(i, n, cout, x, w, q, in_zp, out),
         }
     }
 
-    /// TFLite's ADD. Same contract and bits as [`super::reference::add`]: one implementation
-    /// (table lookups and scalar requantization), compiled with AVX2 on that path.
+    /// TFLite's ADD. Same contract and bits as [`super::reference::add`]: int8 through
+    /// per-call tables (`add.rs`), int16 with AVX2 8 elements a step on the AVX2 and AVX-512
+    /// paths (`add_x86.rs`), the reference formula elsewhere.
     pub fn add<A: Act>(self, p: &AddParams, a: &[A], b: &[A], out: &mut [A]) {
         match self.0 {
             #[cfg(target_arch = "x86_64")]
@@ -233,6 +349,12 @@ impl Fast {
                 // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
                 // (run time with `std`, the build's target features without): this CPU has it.
                 unsafe { avx2::add(i, p, a, b, out) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx512(i) => {
+                // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+                // AVX-512F/BW/VNNI and AVX2: this CPU has them.
+                unsafe { avx2::add(i.avx2(), p, a, b, out) }
             }
             _ => add::add(p, a, b, out),
         }
@@ -244,8 +366,8 @@ impl Fast {
         lut(Some(self), table, x, out)
     }
 
-    /// Elementwise int16 lookup with interpolation: [`super::reference::lut16`] itself,
-    /// compiled with AVX2 on that path (where the compiler vectorises it).
+    /// Elementwise int16 lookup with interpolation: [`super::reference::lut16`] itself, or
+    /// on the AVX2 and AVX-512 paths a gather of both samples per element (`lut_x86.rs`).
     pub fn lut16(self, table: &[u8], x: &[i16], out: &mut [i16]) {
         lut16(Some(self), table, x, out)
     }
@@ -256,10 +378,17 @@ impl Fast {
 #[inline(always)]
 pub(crate) fn lut(fast: Option<Fast>, table: &[u8; 256], x: &[i8], out: &mut [i8]) {
     #[cfg(target_arch = "x86_64")]
-    if let Some(Fast(Token::Avx2(i))) = fast {
-        // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
-        // (run time with `std`, the build's target features without): this CPU has it.
-        return unsafe { avx2::lut(i, table, x, out) };
+    {
+        let avx2 = match fast {
+            Some(Fast(Token::Avx2(i))) => Some(i),
+            Some(Fast(Token::Avx512(i))) => Some(i.avx2()),
+            _ => None,
+        };
+        if let Some(i) = avx2 {
+            // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
+            // (run time with `std`, the build's target features without): this CPU has it.
+            return unsafe { avx2::lut(i, table, x, out) };
+        }
     }
     let _ = fast;
     reference::lut(table, x, out)
@@ -269,13 +398,49 @@ pub(crate) fn lut(fast: Option<Fast>, table: &[u8; 256], x: &[i8], out: &mut [i8
 #[inline(always)]
 pub(crate) fn lut16(fast: Option<Fast>, table: &[u8], x: &[i16], out: &mut [i16]) {
     #[cfg(target_arch = "x86_64")]
-    if let Some(Fast(Token::Avx2(i))) = fast {
-        // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
-        // (run time with `std`, the build's target features without): this CPU has it.
-        return unsafe { avx2::lut16(i, table, x, out) };
+    {
+        let avx2 = match fast {
+            Some(Fast(Token::Avx2(i))) => Some(i),
+            Some(Fast(Token::Avx512(i))) => Some(i.avx2()),
+            _ => None,
+        };
+        if let Some(i) = avx2 {
+            // SAFETY: `i` is an `Avx2`, which `Avx2::new` returns only after detecting AVX2
+            // (run time with `std`, the build's target features without): this CPU has it.
+            return unsafe { avx2::lut16(i, table, x, out) };
+        }
     }
     let _ = fast;
     reference::lut16(table, x, out)
+}
+
+/// The i16 entries [`prepare`] writes for the convolution `s` (`depthwise` or dense): on
+/// x86_64 its weights in the order the SIMD kernels read them (a dense one's transposed into
+/// input pairs, `packed.rs`, where its receptive field is at most `packed::FIELD`; a
+/// depthwise one's taps in pairs, `depthwise_x86.rs`); 0 elsewhere (nothing to prepare).
+pub fn prepared_len(s: &ConvShape, depthwise: bool) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    return match depthwise {
+        true => depthwise_x86::entries(s),
+        false => packed::entries(s),
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (s, depthwise);
+        0
+    }
+}
+
+/// Writes the prepared weights of the convolution `s` (the file's weights `w`) into `out`
+/// ([`prepared_len`] entries), for [`Fast::conv_prepared`] and [`Fast::depthwise_prepared`].
+pub fn prepare(s: &ConvShape, depthwise: bool, w: &[i8], out: &mut [i16]) {
+    #[cfg(target_arch = "x86_64")]
+    match depthwise {
+        true => depthwise_x86::prepare(s, w, out),
+        false => packed::prepare(s, w, out),
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (s, depthwise, w, out);
 }
 
 /// [`Fast::conv`] on the path [`Fast::detect`] picks.

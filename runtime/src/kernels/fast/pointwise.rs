@@ -89,9 +89,10 @@ pub(super) fn pointwise<I: Isa, A: Act, B: Act>(
 /// Two output pixels of a pointwise layer on the fused path (`Isa::FUSED`): their inputs,
 /// widened into `sc.p` by `Isa::widen_pair`, against the weight rows two at a time, the sums
 /// starting from the biases (no accumulator loads), then requantized block by block
-/// (`oa`, `ob`: the pixels' outputs, `m.cout` each).
+/// (`oa`, `ob`: the pixels' outputs, `m.cout` each). The windowed convolutions' pairs
+/// (`conv.rs`) take it too, with their patches as the inputs.
 #[inline(always)]
-fn fused_pair<I: Isa, B: Act>(
+pub(super) fn fused_pair<I: Isa, B: Act>(
     isa: I,
     sc: &mut Scratch,
     m: Matrix<'_>,
@@ -107,7 +108,7 @@ fn fused_pair<I: Isa, B: Act>(
         let rows = &w[c0 * n..(c0 + cb) * n];
         let bias = &q.bias[4 * c0..4 * (c0 + cb)];
         let (acc_a, acc_b) = (&mut sc.acc[..cb], &mut sc.acc_b[..cb]);
-        let mut c = 0;
+        let mut c = isa.dot2x2_pair_rows(p, n, rows, bias, acc_a, acc_b);
         while c + 2 <= cb {
             let (w0, w1) = rows[c * n..(c + 2) * n].split_at(n);
             let r = isa.dot2x2_pair(p, n, w0, w1, [le(bias, c), le(bias, c + 1)]);

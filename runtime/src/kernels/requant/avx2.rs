@@ -14,7 +14,9 @@ use core::arch::x86_64::*;
 ///   `>> 31`; the low 32 bits are the same for a logical or an arithmetic shift;
 /// - the rounding shift: `vpsravd`, remainder against `(mask >> 1) + (y < 0)`;
 /// - `saturating_add(zp)` then the clamp: clamping to ±2^24 first is the same, since any
-///   value beyond that clamps to the output's bounds (int8 or int16) either way.
+///   value beyond that clamps to the output's bounds (int8 or int16) either way; with a zero
+///   point of 0 the add is the identity and both are skipped;
+/// - a group whose left shifts are all 0 skips the saturating shift (the identity there).
 ///
 /// # Safety
 /// The CPU must have AVX2. Call it from an AVX2 entry (else each intrinsic is a call; see
@@ -52,6 +54,7 @@ pub(crate) unsafe fn lean8<B: Act>(
         let nudge = _mm256_set1_epi64x(1 << 30);
         let max = _mm256_set1_epi32(i32::MAX);
         let big = _mm256_set1_epi32(1 << 24);
+        let zp0 = oq.out_zp == 0;
         let (zp, lo, hi) = (
             _mm256_set1_epi32(oq.out_zp),
             _mm256_set1_epi32(oq.min),
@@ -60,10 +63,15 @@ pub(crate) unsafe fn lean8<B: Act>(
         for g in 0..groups {
             let x = ld(acc, g);
             let (mv, l, r, mk) = (ld(m, g), ld(left, g), ld(right, g), ld(mask, g));
-            let sh = _mm256_sllv_epi32(x, l);
-            let ok = _mm256_cmpeq_epi32(_mm256_srav_epi32(sh, l), x);
-            let sat = _mm256_xor_si256(_mm256_srai_epi32(x, 31), max);
-            let x1 = _mm256_blendv_epi8(sat, sh, ok);
+            // No left shift in the group (the exporter's files have none): the identity.
+            let x1 = if _mm256_testz_si256(l, l) == 1 {
+                x
+            } else {
+                let sh = _mm256_sllv_epi32(x, l);
+                let ok = _mm256_cmpeq_epi32(_mm256_srav_epi32(sh, l), x);
+                let sat = _mm256_xor_si256(_mm256_srai_epi32(x, 31), max);
+                _mm256_blendv_epi8(sat, sh, ok)
+            };
             let even = _mm256_mul_epi32(x1, mv);
             let odd = _mm256_mul_epi32(_mm256_srli_epi64(x1, 32), _mm256_srli_epi64(mv, 32));
             let even = _mm256_srli_epi64(_mm256_add_epi64(even, nudge), 31);
@@ -73,11 +81,17 @@ pub(crate) unsafe fn lean8<B: Act>(
             let rem = _mm256_and_si256(y, mk);
             let thr = _mm256_sub_epi32(_mm256_srai_epi32(mk, 1), _mm256_srai_epi32(y, 31));
             let q = _mm256_sub_epi32(q, _mm256_cmpgt_epi32(rem, thr));
-            let q = _mm256_min_epi32(
-                _mm256_max_epi32(q, _mm256_sub_epi32(_mm256_setzero_si256(), big)),
-                big,
-            );
-            let q = _mm256_min_epi32(_mm256_max_epi32(_mm256_add_epi32(q, zp), lo), hi);
+            // With a zero point of 0 (every int16 tensor) saturating_add(zp) is the identity.
+            let q = if zp0 {
+                q
+            } else {
+                let q = _mm256_min_epi32(
+                    _mm256_max_epi32(q, _mm256_sub_epi32(_mm256_setzero_si256(), big)),
+                    big,
+                );
+                _mm256_add_epi32(q, zp)
+            };
+            let q = _mm256_min_epi32(_mm256_max_epi32(q, lo), hi);
             let p16 = _mm_packs_epi32(_mm256_castsi256_si128(q), _mm256_extracti128_si256(q, 1));
             if B::MAX > 127 {
                 // Clamped within int16 already: the pack is exact; 16 bytes of i16 lanes.

@@ -10,8 +10,8 @@
 //! with is non-negative (validated files always are; a block with a negative one takes
 //! the general `quant::requant`).
 //!
-//! Groups of channels at once where the kernel path has SIMD for it: `sse2.rs` (4 lanes) and
-//! `avx2.rs` (8), reached through `dot::Isa::requant_lean_groups`; the Cortex-M4 path takes
+//! Groups of channels at once where the kernel path has SIMD for it: `sse2.rs` (4 lanes),
+//! `avx2.rs` (8) and `avx512.rs` (16), reached through `dot::Isa::requant_lean_groups`; the Cortex-M4 path takes
 //! [`requant_dsp`] instead. Each must equal `quant::requant` (`tests/kernels_match.rs` and
 //! `tests/quant.rs` check it).
 
@@ -23,6 +23,8 @@ use crate::quant::requant;
 mod arm_dsp;
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod avx2;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx512;
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod sse2;
 

@@ -1,0 +1,118 @@
+//! x86_64 int16 ADD on AVX2, 8 elements a step: TFLite's formula of
+//! [`crate::kernels::reference::add`] lane for lane (both inputs rescaled by `MBQM`, summed,
+//! requantized), with the high multiply of `requant/avx2.rs` (`vpmuldq` on even and odd
+//! lanes). It takes files whose three multipliers are non-negative (every validated one),
+//! where `SRDHM`'s one saturating case (`MIN * MIN`) cannot occur; any other, and the
+//! elements past the last whole step, run the reference. Must equal it bit for bit.
+
+use crate::kernels::{reference, AddParams};
+use core::arch::x86_64::*;
+
+/// [`reference::add`] on int16 with AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2. Call it from an AVX2 entry (see `dot/avx2.rs`).
+#[inline(always)]
+pub(super) unsafe fn add16(p: &AddParams, a: &[i16], b: &[i16], out: &mut [i16]) {
+    let n = out.len().min(a.len()).min(b.len());
+    let lean = p.a_multiplier >= 0 && p.b_multiplier >= 0 && p.out_multiplier >= 0;
+    let wide = if lean { n - n % 8 } else { 0 };
+    // SAFETY: AVX2 by the contract. Step i reads 8 i16 of `a` and `b` and writes 8 of `out` at
+    // `i`, `i + 8 <= wide <= n`, at most every slice's length.
+    unsafe {
+        let ls = _mm_cvtsi32_si128(p.left_shift.min(30) as i32);
+        let (za, zb) = (_mm256_set1_epi32(p.a_zp), _mm256_set1_epi32(p.b_zp));
+        let (ra, rb, ro) = (
+            Rescale::new(p.a_multiplier, p.a_shift),
+            Rescale::new(p.b_multiplier, p.b_shift),
+            Rescale::new(p.out_multiplier, p.out_shift),
+        );
+        let big = _mm256_set1_epi32(1 << 24);
+        let (zo, lo, hi) = (
+            _mm256_set1_epi32(p.out_zp),
+            _mm256_set1_epi32(p.min),
+            _mm256_set1_epi32(p.max),
+        );
+        let mut i = 0;
+        while i < wide {
+            let av = _mm256_cvtepi16_epi32(_mm_loadu_si128(a.as_ptr().add(i) as *const __m128i));
+            let bv = _mm256_cvtepi16_epi32(_mm_loadu_si128(b.as_ptr().add(i) as *const __m128i));
+            let a1 = ra.apply(_mm256_sll_epi32(_mm256_sub_epi32(av, za), ls));
+            let b1 = rb.apply(_mm256_sll_epi32(_mm256_sub_epi32(bv, zb), ls));
+            let q = ro.apply(_mm256_add_epi32(a1, b1));
+            // saturating_add(zp) then the clamp: clamping to ±2^24 first is the same, since
+            // any value beyond that clamps to int16's bounds either way.
+            let q = _mm256_min_epi32(
+                _mm256_max_epi32(q, _mm256_sub_epi32(_mm256_setzero_si256(), big)),
+                big,
+            );
+            let q = _mm256_min_epi32(_mm256_max_epi32(_mm256_add_epi32(q, zo), lo), hi);
+            let packed = _mm_packs_epi32(_mm256_castsi256_si128(q), _mm256_extracti128_si256(q, 1));
+            _mm_storeu_si128(out.as_mut_ptr().add(i) as *mut __m128i, packed);
+            i += 8;
+        }
+    }
+    reference::add(p, &a[wide..n], &b[wide..n], &mut out[wide..n]);
+}
+
+/// One `MBQM` (multiplier `m >= 0`, shift `s`) broadcast to 8 lanes.
+#[derive(Clone, Copy)]
+struct Rescale {
+    m: __m256i,
+    left: __m128i,
+    left_on: bool,
+    right: __m128i,
+    mask: __m256i,
+    half: __m256i,
+}
+
+impl Rescale {
+    /// # Safety
+    /// AVX2 (an AVX2 entry).
+    #[inline(always)]
+    unsafe fn new(m: i32, s: i32) -> Rescale {
+        let (left, right) = (s.clamp(0, 30), (-s).clamp(0, 31));
+        let mask = (1u32 << right).wrapping_sub(1) as i32;
+        // SAFETY: AVX2 by the contract; register-only.
+        unsafe {
+            Rescale {
+                m: _mm256_set1_epi32(m),
+                left: _mm_cvtsi32_si128(left),
+                left_on: left > 0,
+                right: _mm_cvtsi32_si128(right),
+                mask: _mm256_set1_epi32(mask),
+                half: _mm256_set1_epi32(mask >> 1),
+            }
+        }
+    }
+
+    /// `mbqm(x, m, s)` per lane: the saturating left shift, `SRDHM` (no saturating case, `m
+    /// >= 0`), the rounding right shift.
+    ///
+    /// # Safety
+    /// AVX2 (an AVX2 entry).
+    #[inline(always)]
+    unsafe fn apply(&self, x: __m256i) -> __m256i {
+        // SAFETY: AVX2 by the contract; register-only.
+        unsafe {
+            let x = if self.left_on {
+                let sh = _mm256_sll_epi32(x, self.left);
+                let ok = _mm256_cmpeq_epi32(_mm256_sra_epi32(sh, self.left), x);
+                let sat = _mm256_xor_si256(_mm256_srai_epi32(x, 31), _mm256_set1_epi32(i32::MAX));
+                _mm256_blendv_epi8(sat, sh, ok)
+            } else {
+                x
+            };
+            let nudge = _mm256_set1_epi64x(1 << 30);
+            let even = _mm256_mul_epi32(x, self.m);
+            let odd = _mm256_mul_epi32(_mm256_srli_epi64(x, 32), _mm256_srli_epi64(self.m, 32));
+            let even = _mm256_srli_epi64(_mm256_add_epi64(even, nudge), 31);
+            let odd = _mm256_slli_epi64(_mm256_add_epi64(odd, nudge), 1);
+            let y = _mm256_blend_epi32(even, odd, 0b1010_1010);
+            let q = _mm256_sra_epi32(y, self.right);
+            let rem = _mm256_and_si256(y, self.mask);
+            let thr = _mm256_sub_epi32(self.half, _mm256_srai_epi32(y, 31));
+            _mm256_sub_epi32(q, _mm256_cmpgt_epi32(rem, thr))
+        }
+    }
+}

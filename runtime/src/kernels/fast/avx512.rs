@@ -1,0 +1,90 @@
+//! The AVX-512 VNNI entries of the fast kernels: the dense ones (convolutions, fully
+//! connected) monomorphised for [`Avx512`] inside functions compiled with AVX-512F/BW/VNNI
+//! (and AVX2) enabled, into which the `vpdpwssd` inner products (`dot/avx512.rs`) are
+//! `#[inline(always)]`, and the prepared depthwise one (AVX2's tap pairs, AVX-512's
+//! requantization). The other kernels of the path are AVX2's entries (`avx2.rs`), called
+//! with the [`Avx512`]'s [`crate::kernels::dot::Avx2`]. Called only from [`super::Fast`],
+//! which holds an [`Avx512`] only where the CPU has those; each gives the reference's bits
+//! (`tests/kernels_match.rs` on every CPU that has them).
+
+use super::{Act, Avx512, ChannelQuant, ConvShape, OutQuant};
+
+/// # Safety
+/// The CPU must have AVX-512F/BW/VNNI and AVX2 (the caller holds an [`Avx512`]).
+#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vnni")]
+pub(super) unsafe fn conv<A: Act, B: Act>(
+    i: Avx512,
+    s: &ConvShape,
+    x: &[A],
+    w: &[i8],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) {
+    super::conv::conv_x86(i, s, x, w, q, oq, out)
+}
+
+/// # Safety
+/// The CPU must have AVX-512F/BW/VNNI and AVX2 (the caller holds an [`Avx512`]).
+#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vnni")]
+pub(super) unsafe fn conv_packed<A: Act, B: Act>(
+    i: Avx512,
+    s: &ConvShape,
+    x: &[A],
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) {
+    super::packed::conv(i, s, x, wt, q, oq, out)
+}
+
+/// # Safety
+/// The CPU must have AVX-512F/BW/VNNI and AVX2 (the caller holds an [`Avx512`]).
+#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vnni")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn fc<A: Act, B: Act>(
+    i: Avx512,
+    n: usize,
+    cout: usize,
+    x: &[A],
+    w: &[i8],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) {
+    super::fc::fc(i, n, cout, x, w, q, oq, out)
+}
+
+/// # Safety
+/// The CPU must have AVX-512F/BW/VNNI and AVX2 (the caller holds an [`Avx512`]).
+#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vnni")]
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn fc_i32<A: Act>(
+    i: Avx512,
+    n: usize,
+    cout: usize,
+    x: &[A],
+    w: &[i8],
+    q: &ChannelQuant<'_>,
+    in_zp: i32,
+    out: &mut [u8],
+) {
+    super::fc::fc_i32(i, n, cout, x, w, q, in_zp, out)
+}
+
+/// # Safety
+/// The CPU must have AVX-512F/BW/VNNI and AVX2 (the caller holds an [`Avx512`]).
+#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vnni")]
+pub(super) unsafe fn depthwise_packed<A: Act, B: Act>(
+    i: Avx512,
+    s: &ConvShape,
+    x: &[A],
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) {
+    // SAFETY: AVX2 and AVX-512F/BW by this function's contract, and this is such an entry.
+    unsafe { super::depthwise_x86::depthwise(i, s, x, wt, q, oq, out) }
+}

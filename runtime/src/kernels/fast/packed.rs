@@ -1,0 +1,182 @@
+//! x86_64 dense convolution (the stem, the pointwise layers, any windowed one whose field
+//! fits) against weights transposed into input pairs (`dot::transposed`: 16 output
+//! channels in SIMD lanes, no horizontal sums). [`PX`] output pixels' receptive fields are
+//! widened side by side, then each block of 16 channels sweeps them together, so that one
+//! weight load serves every pixel of the group (XNNPACK's and oneDNN's register tile of
+//! pixels x channels); the last `pixels % PX` go one at a time.
+//!
+//! The transposed weights come from [`prepare`]: `Policy::new` writes them once into the
+//! arena (`crate::prepared`), so a step never transposes; [`super::Fast::conv`] on the file's
+//! rows transposes onto the stack per call where they fit. Must equal
+//! [`crate::kernels::reference::conv`] bit for bit.
+
+use super::conv::fill_patch;
+use super::pointwise::is_pointwise;
+use super::rows::load_bias;
+use crate::kernels::dot::transposed::{self as tr, Transposed, CB, PX};
+use crate::kernels::requant::{ChannelParams, BLOCK};
+use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
+use core::arch::x86_64::*;
+
+/// Largest receptive field (`kh * kw * cin`) this kernel takes: its [`PX`] patches are on
+/// the stack (4 KiB). The paper's stem has 27, its widest pointwise layer 240.
+pub const FIELD: usize = 512;
+
+/// The i16 entries [`prepare`] writes for `s`, or 0 where [`conv`] does not take it.
+pub fn entries(s: &ConvShape) -> usize {
+    let field = s.kh * s.kw * s.cin;
+    if field == 0 || field > FIELD {
+        return 0;
+    }
+    tr::entries(field, s.cout)
+}
+
+/// Writes the transposed weights of `s` (rows `w`, `[cout][kh][kw][cin]`) into `out`, which
+/// holds [`entries`] values (nothing for a shape this kernel does not take).
+pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
+    let n = entries(s);
+    if n > 0 {
+        tr::transpose(w, s.kh * s.kw * s.cin, s.cout, &mut out[..n]);
+    }
+}
+
+/// The convolution `s` against `wt` (from [`prepare`] for `s`).
+#[inline(always)]
+pub(super) fn conv<I: Transposed, A: Act, B: Act>(
+    isa: I,
+    s: &ConvShape,
+    x: &[A],
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) {
+    let field = s.kh * s.kw * s.cin;
+    let even = field.div_ceil(2) * 2;
+    let coutp = tr::padded_cout(s.cout);
+    assert!(field <= FIELD && entries(s) > 0 && wt.len() >= entries(s));
+    assert!(x.len() >= s.in_len() && out.len() >= s.out_len() && q.covers(s.cout));
+    // Each pixel's patch at `j * even`; the odd field's last pair is completed by a zero.
+    let mut p = [0i16; PX * FIELD];
+    let mut rq = ChannelParams::new();
+    // One block of spare columns past BLOCK: the last block's copies are whole ones (its
+    // padded channels, bias 0, are never requantized).
+    let (mut acc, mut bias) = ([[0i32; BLOCK + CB]; PX], [0i32; BLOCK + CB]);
+    let px = s.ho * s.wo;
+    // A stride-1 pointwise layer on int16 activations with zero point 0 (every int16 tensor)
+    // reads its patches in place: pixel i's inputs are x[i * cin..][..cin].
+    let direct = match A::as_i16(x) {
+        Some(x16)
+            if is_pointwise(s) && s.stride == 1 && s.cin.is_multiple_of(2) && oq.in_zp == 0 =>
+        {
+            Some(x16)
+        }
+        _ => None,
+    };
+    let mut i = 0;
+    while i < px {
+        let n = (px - i).min(PX);
+        let (src, stride): (&[i16], usize) = match direct {
+            Some(x16) => (&x16[i * s.cin..], s.cin),
+            None => {
+                for j in 0..n {
+                    let (oy, ox) = ((i + j) / s.wo, (i + j) % s.wo);
+                    fill(s, x, oq.in_zp, oy, ox, &mut p[j * even..]);
+                    // `fill` may write past the field: the odd field's pad back to 0.
+                    p[j * even + field..j * even + even].fill(0);
+                }
+                (&p, even)
+            }
+        };
+        // Channels in chunks of up to BLOCK (all of the paper's layers in one): every block
+        // of the chunk summed, then each pixel's chunk requantized in one call.
+        for c0 in (0..s.cout).step_by(BLOCK) {
+            let nc = (s.cout - c0).min(BLOCK);
+            load_bias(q, c0, &mut bias[..nc]);
+            for cb in (c0..c0 + nc).step_by(CB) {
+                // Fixed-size copies (a variable-length one is a `memcpy` call per block).
+                let b: [i32; CB] = bias[cb - c0..][..CB].try_into().unwrap_or([0; CB]);
+                let mut blk = [b; PX];
+                if n == PX {
+                    isa.block_px(src, stride, even, wt, coutp, cb, &mut blk);
+                } else {
+                    for (j, a) in blk.iter_mut().enumerate().take(n) {
+                        isa.block(&src[j * stride..][..even], wt, coutp, cb, a);
+                    }
+                }
+                for (a, b) in acc.iter_mut().zip(&blk).take(n) {
+                    // `acc` has BLOCK + CB columns: a whole block always fits.
+                    if let Ok(a) = <&mut [i32; CB]>::try_from(&mut a[cb - c0..][..CB]) {
+                        *a = *b;
+                    }
+                }
+            }
+            for (j, a) in acc.iter().enumerate().take(n) {
+                let o = &mut out[(i + j) * s.cout + c0..][..nc];
+                rq.apply(isa, q, c0, s.cout, &a[..nc], oq, o);
+            }
+        }
+        i += n;
+    }
+}
+
+/// Writes the receptive field of output pixel `(oy, ox)` at the start of `dst` (as
+/// `conv::fill_patch`), where each kernel row lies inside the input and spans at most 16
+/// activations (the stem: 3 x 3 channels) with whole 16-wide SIMD steps: a row may then write
+/// up to 16 values, past its end into the next row's place (written after it) or past the
+/// field (the caller restores the pad). Other pixels and shapes take `fill_patch`.
+#[inline(always)]
+fn fill<A: Act>(s: &ConvShape, x: &[A], zp: i32, oy: usize, ox: usize, dst: &mut [i16]) {
+    let field = s.kh * s.kw * s.cin;
+    let span = s.kw * s.cin;
+    let (y0, y1) = s.taps_y(oy);
+    let (x0, x1) = s.taps_x(ox);
+    if span > 16 || x0 != 0 || x1 != s.kw {
+        return fill_patch(s, x, zp, oy, ox, &mut dst[..field]);
+    }
+    for ky in 0..s.kh {
+        let d = ky * span;
+        if !(y0..y1).contains(&ky) {
+            dst[d..d + span].fill(0);
+            continue;
+        }
+        // In range: taps_y/taps_x keep the row inside the input.
+        let iy = oy * s.stride + ky - s.pad_h;
+        let ix = ox * s.stride - s.pad_w;
+        let src = &x[(iy * s.w + ix) * s.cin..];
+        match dst.get_mut(d..d + 16) {
+            Some(out) if src.len() >= 16 => widen16(&src[..16], zp, out),
+            _ => A::widen(&src[..span], zp, &mut dst[d..d + span]),
+        }
+    }
+}
+
+/// `out[j] = x[j] - zp` for 16 activations, with SSE2 (the x86_64 baseline).
+#[inline(always)]
+fn widen16<A: Act>(x: &[A], zp: i32, out: &mut [i16]) {
+    assert!(x.len() >= 16 && out.len() >= 16);
+    // SAFETY: SSE2 is baseline on x86_64; the loads read 16 elements of `x` and the stores
+    // write 16 of `out`, both at least 16 long (asserted).
+    unsafe {
+        let z = _mm_set1_epi16(zp as i16);
+        let (lo, hi) = if let Some(x) = A::as_i8(x) {
+            let v = _mm_loadu_si128(x.as_ptr() as *const __m128i);
+            (
+                _mm_srai_epi16(_mm_unpacklo_epi8(v, v), 8),
+                _mm_srai_epi16(_mm_unpackhi_epi8(v, v), 8),
+            )
+        } else if let Some(x) = A::as_i16(x) {
+            (
+                _mm_loadu_si128(x.as_ptr() as *const __m128i),
+                _mm_loadu_si128(x.as_ptr().add(8) as *const __m128i),
+            )
+        } else {
+            return A::widen(&x[..16], zp, &mut out[..16]);
+        };
+        _mm_storeu_si128(out.as_mut_ptr() as *mut __m128i, _mm_sub_epi16(lo, z));
+        _mm_storeu_si128(
+            out.as_mut_ptr().add(8) as *mut __m128i,
+            _mm_sub_epi16(hi, z),
+        );
+    }
+}

@@ -1,0 +1,62 @@
+//! Weights repacked once, when a policy is loaded, into the layout of the kernel path that
+//! runs them: TFLite Micro's "prepare" into the persistent arena, XNNPACK's packed weights.
+//!
+//! On x86_64 each dense convolution whose receptive field fits (the stem, every pointwise
+//! layer, the short Conv1d) gets its `[cout][field]` int8 rows transposed into int16 input
+//! pairs with 16 output channels side by side (`kernels::fast::prepare`), which the SSE2 and
+//! AVX2 kernels sweep with one broadcast and one `pmaddwd` per 8 channels and no horizontal
+//! sums; each depthwise one's taps go in pairs interleaved as the AVX2 kernel's
+//! `vpmaddwd` reads them. Repacking on every step instead would cost as much as the layer. The region
+//! follows the activations in the caller's arena, op after op in file order, and
+//! [`crate::Policy::arena_bytes`] counts it. Other targets prepare nothing: their kernels
+//! read the file's rows, and their arena is the file's.
+
+use crate::exec::conv_weights;
+use crate::kernels::fast::{prepare, prepared_len};
+use model_format::{Op, PolicyFile};
+
+/// The prepared entries (i16) of `op`: 0 for an op with nothing to prepare.
+pub(crate) fn op_len(op: &Op<'_>, pf: &PolicyFile<'_>) -> usize {
+    match conv_weights(op, pf.tensors()) {
+        Some((s, _, dw)) => prepared_len(&s, dw),
+        None => 0,
+    }
+}
+
+/// The prepared entries of every op of `pf`.
+pub(crate) fn total_len(pf: &PolicyFile<'_>) -> usize {
+    pf.op_slots()
+        .iter()
+        .flatten()
+        .map(|op| op_len(op, pf))
+        .sum()
+}
+
+/// Bytes the region needs in an arena of any alignment: its entries and one byte to make
+/// its start even.
+pub(crate) fn bytes(pf: &PolicyFile<'_>) -> usize {
+    match total_len(pf) {
+        0 => 0,
+        n => 2 * n + 1,
+    }
+}
+
+/// The entries of op slots `[0, from)`: where op `from`'s prepared weights start.
+pub(crate) fn offset_of(pf: &PolicyFile<'_>, from: usize) -> usize {
+    let ops = pf.op_slots().iter().take(from).flatten();
+    ops.map(|op| op_len(op, pf)).sum()
+}
+
+/// Writes every op's prepared weights into `out` ([`total_len`] entries), in file order.
+pub(crate) fn fill(pf: &PolicyFile<'_>, out: &mut [i16]) {
+    let mut at = 0;
+    for op in pf.op_slots().iter().flatten() {
+        if let Some((s, w, dw)) = conv_weights(op, pf.tensors()) {
+            let n = prepared_len(&s, dw);
+            if n > 0 && at + n <= out.len() {
+                prepare(&s, dw, w, &mut out[at..at + n]);
+            }
+            at += n;
+        }
+    }
+}

@@ -1,0 +1,62 @@
+//! The paper preset as the exporter writes it (fixtures/embedded/paper-rel-0.5*.rpol, random
+//! weights, 3.58 M MACs a step): what a user deploys. Every kernel path this CPU has, on the
+//! weights `Policy::new` prepares for it, decides as the reference kernels do, logits and
+//! value included, over a stream of frames (the history fills and shifts), with int16 and
+//! with int8 activations; and the prepared weights take the bytes the docs state.
+mod support;
+
+use runtime::{Decision, KernelPath, Kernels, Policy, FRAME_BYTES};
+use support::testgraph::Rng;
+
+fn fixture(name: &str) -> Vec<u8> {
+    let path = format!("{}/../fixtures/embedded/{name}", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e} (fixtures/embedded/ is committed)"))
+}
+
+/// `steps` decisions on random frames and scalars, with `k` (on `path` for the fast ones).
+fn decisions(file: &[u8], k: Kernels, path: Option<KernelPath>, steps: usize) -> Vec<Decision> {
+    let mut arena = vec![0u8; Policy::arena_bytes(file).unwrap()];
+    let mut p = Policy::new(file, &mut arena).unwrap();
+    p.set_kernels(k);
+    if let Some(path) = path {
+        p.set_kernel_path(path).unwrap();
+    }
+    let mut rng = Rng(11);
+    (0..steps)
+        .map(|_| {
+            let mut frame = [0u8; FRAME_BYTES];
+            frame.iter_mut().for_each(|b| *b = rng.next_u64() as u8);
+            let scalars = [0; 5].map(|_| rng.unit() as f32 * 2.0 - 1.0);
+            p.step(&frame, &scalars)
+        })
+        .collect()
+}
+
+#[test]
+#[cfg_attr(miri, ignore = "the paper network is minutes a step under Miri")]
+fn the_paper_file_decides_the_same_on_every_path() {
+    for name in ["paper-rel-0.5.rpol", "paper-rel-0.5-int8.rpol"] {
+        let file = fixture(name);
+        let reference = decisions(&file, Kernels::Reference, None, 6);
+        for f in support::kernel_paths() {
+            let path = f.path();
+            let fast = decisions(&file, Kernels::Fast, Some(path), 6);
+            assert_eq!(fast, reference, "{name} on {path}");
+        }
+    }
+}
+
+#[test]
+fn the_paper_file_prepares_215041_bytes_on_x86_64() {
+    let file = fixture("paper-rel-0.5.rpol");
+    let prepared = Policy::prepared_bytes(&file).unwrap();
+    // Pointwise layers 66,304 entries, the stem 448, the short Conv1d 32,768 (the long one's
+    // field of 1,024 stays on the file's rows), depthwise 8,000; 2 bytes each and one of slack.
+    let expected = if cfg!(target_arch = "x86_64") {
+        215_041
+    } else {
+        0
+    };
+    assert_eq!(prepared, expected);
+    assert_eq!(Policy::arena_bytes(&file).unwrap(), 53_248 + 1 + prepared);
+}
