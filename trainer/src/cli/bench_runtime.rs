@@ -1,7 +1,8 @@
 //! `reins bench`: the runtime's cost per step, on one core, as a distribution.
 //!
 //! [`runtime_bench`] loads a policy file into a fresh arena, warms up, then times `steps`
-//! single steps with `std::time::Instant` (one thread, the caller's). Frames and scalars
+//! single steps with `std::time::Instant` (one thread, the caller's, pinned to the CPU it runs
+//! on for the duration: `runtime_pinned_cpu`). Frames and scalars
 //! cycle through a few fixed pseudo-random inputs, so the timing covers varied data; the
 //! runtime's cost does not depend on the data, which the spread of the distribution shows.
 //! A second pass with `Policy::step_observed` times every op and sums the medians per op
@@ -23,6 +24,8 @@ const INPUTS: usize = 8;
 pub struct RuntimeBench {
     /// The kernel path the policy chose on this CPU (`Policy::kernel_path`).
     pub kernel_path: &'static str,
+    /// The CPU the timed steps were pinned to (`None`: pinning unavailable here).
+    pub pinned_cpu: Option<usize>,
     pub step_us_p50: f64,
     pub step_us_p99: f64,
     pub step_us_max: f64,
@@ -44,6 +47,7 @@ impl RuntimeBench {
             m.insert(k.to_string(), v);
         };
         put("runtime_kernel_path", self.kernel_path.into());
+        put("runtime_pinned_cpu", self.pinned_cpu.into());
         put("runtime_step_us_p50", self.step_us_p50.into());
         put("runtime_step_us_p99", self.step_us_p99.into());
         put("runtime_step_us_max", self.step_us_max.into());
@@ -90,6 +94,8 @@ pub fn runtime_bench(policy_bytes: &[u8], steps: usize) -> Result<RuntimeBench, 
         })
         .collect();
 
+    // On one CPU for the timings (and the per-op pass); the affinity comes back at the end.
+    let pin = super::pin::Pinned::current_cpu();
     for i in 0..WARMUP {
         std::hint::black_box(policy.step(&frames[i % INPUTS], &scalars[i % INPUTS]));
     }
@@ -107,8 +113,11 @@ pub fn runtime_bench(policy_bytes: &[u8], steps: usize) -> Result<RuntimeBench, 
     us.sort_by(f64::total_cmp);
     let pct = |p: f64| us[((us.len() - 1) as f64 * p).round() as usize];
     let op_kind_us = op_kinds(&mut policy, &frames, &scalars, steps.min(500));
+    let pinned_cpu = pin.cpu;
+    drop(pin);
     Ok(RuntimeBench {
         kernel_path: policy.kernel_path().name(),
+        pinned_cpu,
         step_us_p50: pct(0.50),
         step_us_p99: pct(0.99),
         step_us_max: us[us.len() - 1],

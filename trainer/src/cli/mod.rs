@@ -10,6 +10,7 @@ pub mod eval;
 pub mod export;
 pub mod inspect;
 pub mod map;
+pub mod pin;
 #[cfg(feature = "train")]
 pub mod pretrain;
 pub mod replay;
