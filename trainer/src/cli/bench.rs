@@ -12,7 +12,7 @@ pub struct Args {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
-    /// Runtime steps to time (after 50 warm-up steps).
+    /// Runtime steps to time (after 100 warm-up steps, pinned to one CPU).
     #[arg(long, default_value_t = 2000)]
     pub runtime_steps: usize,
     /// Simulator steps to time.

@@ -1,9 +1,10 @@
-//! x86_64: matrix-vector products against a weight matrix transposed once per kernel call
-//! into input pairs, `wt[(k * coutp + co) * 2 + t] = w[co][2k + t]` (0 past `n` or `cout`),
-//! so that [`CB`] output channels sit in SIMD lanes: per input pair one broadcast and one
-//! `pmaddwd` per 4 (SSE2) or 8 (AVX2) channels, no horizontal sums. The windowed
-//! convolutions' x86 strategy (`fast/conv.rs`); each block must equal the wrapping scalar
-//! sums of [`crate::kernels::reference::conv`].
+//! x86_64: matrix-vector products against a weight matrix transposed into input pairs,
+//! `wt[(k * coutp + co) * 2 + t] = w[co][2k + t]` (0 past `n` or `cout`; once, in
+//! `Policy::new`, or per call for raw weights), so that [`CB`] output channels sit in SIMD
+//! lanes: per input pair one broadcast and one `pmaddwd` per 4 (SSE2) or 8 (AVX2) channels
+//! (one `vpdpwssd` per 16 with AVX-512 VNNI, `avx512.rs`), no horizontal sums; [`PX`] pixels
+//! at a time share each weight load. The dense convolutions' x86 strategy (`fast/packed.rs`);
+//! each block must equal the wrapping scalar sums of [`crate::kernels::reference::conv`].
 
 use super::{Avx2, Isa, Sse2};
 use core::arch::x86_64::*;
