@@ -157,9 +157,8 @@ fn conv_case(depthwise: bool, one_d: bool) -> impl Strategy<Value = Conv> {
         )
 }
 
-/// Runs the reference kernel (`k` = `None`) or a path's fast one on a case's data and
-/// returns the output.
-fn run_conv<A: Act, B: Act>(c: &Conv, depthwise: bool, k: Option<Fast>) -> Vec<B> {
+/// A case's data: activations, weights, per-channel quantization and the output's.
+fn conv_data<A: Act, B: Act>(c: &Conv, depthwise: bool) -> (Vec<A>, Vec<i8>, Quant, OutQuant) {
     let mut rng = Rng(c.seed);
     let s = &c.s;
     let x = acts::<A>(&mut rng, s.in_len());
@@ -178,6 +177,14 @@ fn run_conv<A: Act, B: Act>(c: &Conv, depthwise: bool, k: Option<Fast>) -> Vec<B
     };
     let q = Quant::new::<A, B>(&mut rng, s.cout, fan);
     let oq = out_quant_of::<A, B>(&mut rng);
+    (x, w, q, oq)
+}
+
+/// Runs the reference kernel (`k` = `None`) or a path's fast one on a case's data and
+/// returns the output.
+fn run_conv<A: Act, B: Act>(c: &Conv, depthwise: bool, k: Option<Fast>) -> Vec<B> {
+    let s = &c.s;
+    let (x, w, q, oq) = conv_data::<A, B>(c, depthwise);
     let mut out = vec![B::default(); s.out_len()];
     let (q, o) = (q.q(), &mut out);
     match (depthwise, k) {
@@ -196,24 +203,8 @@ fn run_conv_prepared<A: Act, B: Act>(c: &Conv, depthwise: bool, k: Option<Fast>)
     let Some(f) = k else {
         return run_conv::<A, B>(c, depthwise, None);
     };
-    let mut rng = Rng(c.seed);
     let s = &c.s;
-    let x = acts::<A>(&mut rng, s.in_len());
-    let w = bytes(
-        &mut rng,
-        if depthwise {
-            s.depthwise_weights()
-        } else {
-            s.dense_weights()
-        },
-    );
-    let fan = if depthwise {
-        s.kh * s.kw
-    } else {
-        s.kh * s.kw * s.cin
-    };
-    let q = Quant::new::<A, B>(&mut rng, s.cout, fan);
-    let oq = out_quant_of::<A, B>(&mut rng);
+    let (x, w, q, oq) = conv_data::<A, B>(c, depthwise);
     let mut wt = vec![0i16; fast::prepared_len(s, depthwise)];
     fast::prepare(s, depthwise, &w, &mut wt);
     let mut out = vec![B::default(); s.out_len()];
