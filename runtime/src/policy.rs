@@ -31,6 +31,10 @@ pub struct Policy<'a> {
     /// The weights repacked for this target's kernels, after the activations
     /// (`crate::prepared`; empty off x86_64).
     prepared: &'a [i16],
+    /// Op slot `i`'s prepared weights are `prepared[at[i]..at[i + 1]]` (x86_64 only: nothing
+    /// is prepared elsewhere).
+    #[cfg(target_arch = "x86_64")]
+    prepared_at: [u32; model_format::MAX_OPS + 1],
     config: ActionConfig,
     state: SteerState,
     /// The file asks for the standstill rule (`obs_features::STANDSTILL_THROTTLE`).
@@ -121,6 +125,8 @@ impl<'a> Policy<'a> {
         // that a policy's bytes never depend on what the caller's buffer held.
         arena.fill(0);
         Ok(Policy {
+            #[cfg(target_arch = "x86_64")]
+            prepared_at: prepared::offsets(&pf),
             file: pf,
             arena,
             prepared,
@@ -269,12 +275,19 @@ impl<'a> Policy<'a> {
 
     fn run_ops(&mut self, from: usize, to: usize, after_op: &mut impl FnMut(usize)) {
         let slots = self.file.op_slots();
-        let mut at = prepared::offset_of(&self.file, from);
+        let prepared: &[i16] = self.prepared;
         for (i, op) in slots.iter().enumerate().take(to).skip(from) {
             if let Some(op) = op {
-                let n = prepared::op_len(op, &self.file);
-                let wt = self.prepared.get(at..at + n).unwrap_or(&[]);
-                at += n;
+                #[cfg(target_arch = "x86_64")]
+                let wt = {
+                    let (s, e) = (
+                        self.prepared_at[i] as usize,
+                        self.prepared_at[i + 1] as usize,
+                    );
+                    prepared.get(s..e).unwrap_or(&[])
+                };
+                #[cfg(not(target_arch = "x86_64"))]
+                let wt = prepared; // empty: nothing is prepared off x86_64
                 let (t, k, f) = (self.file.tensors(), self.kernels, self.fast);
                 exec::run(op, t, self.arena, k, f, wt);
             }

@@ -13,6 +13,8 @@
 
 use crate::exec::conv_weights;
 use crate::kernels::fast::{prepare, prepared_len};
+#[cfg(target_arch = "x86_64")]
+use model_format::MAX_OPS;
 use model_format::{Op, PolicyFile};
 
 /// The prepared entries (i16) of `op`: 0 for an op with nothing to prepare.
@@ -41,10 +43,24 @@ pub(crate) fn bytes(pf: &PolicyFile<'_>) -> usize {
     }
 }
 
-/// The entries of op slots `[0, from)`: where op `from`'s prepared weights start.
-pub(crate) fn offset_of(pf: &PolicyFile<'_>, from: usize) -> usize {
-    let ops = pf.op_slots().iter().take(from).flatten();
-    ops.map(|op| op_len(op, pf)).sum()
+/// Where each op slot's prepared weights start (entries), and after the last where they end:
+/// slot `i` owns `[at[i], at[i + 1])`. Computed once by `Policy::new`, so a step looks its
+/// ops' slices up instead of deriving their shapes again. x86_64 only: nothing is prepared
+/// elsewhere.
+#[cfg(target_arch = "x86_64")]
+pub(crate) fn offsets(pf: &PolicyFile<'_>) -> [u32; MAX_OPS + 1] {
+    let mut at = [0u32; MAX_OPS + 1];
+    let mut n = 0usize;
+    for (i, op) in pf.op_slots().iter().enumerate().take(MAX_OPS) {
+        n += op.as_ref().map_or(0, |op| op_len(op, pf));
+        at[i + 1] = u32::try_from(n).unwrap_or(u32::MAX);
+    }
+    // Slots past the file's ops own nothing.
+    let last = at[pf.op_slots().len().min(MAX_OPS)];
+    for a in at.iter_mut().skip(pf.op_slots().len().min(MAX_OPS) + 1) {
+        *a = last;
+    }
+    at
 }
 
 /// Writes every op's prepared weights into `out` ([`total_len`] entries), in file order.
