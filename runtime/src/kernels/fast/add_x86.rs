@@ -1,10 +1,11 @@
 //! x86_64 int16 ADD on AVX2, 8 elements a step: TFLite's formula of
 //! [`crate::kernels::reference::add`] lane for lane (both inputs rescaled by `MBQM`, summed,
-//! requantized), with the high multiply of `requant/avx2.rs` (`vpmuldq` on even and odd
-//! lanes). It takes files whose three multipliers are non-negative (every validated one),
-//! where `SRDHM`'s one saturating case (`MIN * MIN`) cannot occur; any other, and the
-//! elements past the last whole step, run the reference. Must equal it bit for bit.
+//! requantized), with `requant/avx2.rs`'s `mbqm8` on broadcast parameters. It takes files
+//! whose three multipliers are non-negative (every validated one), where `SRDHM`'s one
+//! saturating case (`MIN * MIN`) cannot occur; any other, and the elements past the last
+//! whole step, run the reference. Must equal it bit for bit.
 
+use crate::kernels::requant::avx2::mbqm8;
 use crate::kernels::{reference, AddParams};
 use core::arch::x86_64::*;
 
@@ -55,15 +56,14 @@ pub(super) unsafe fn add16(p: &AddParams, a: &[i16], b: &[i16], out: &mut [i16])
     reference::add(p, &a[wide..n], &b[wide..n], &mut out[wide..n]);
 }
 
-/// One `MBQM` (multiplier `m >= 0`, shift `s`) broadcast to 8 lanes.
+/// One `MBQM` (multiplier `m >= 0`, shift `s`) broadcast to 8 lanes, for
+/// `requant::avx2::mbqm8`.
 #[derive(Clone, Copy)]
 struct Rescale {
     m: __m256i,
-    left: __m128i,
-    left_on: bool,
-    right: __m128i,
+    left: __m256i,
+    right: __m256i,
     mask: __m256i,
-    half: __m256i,
 }
 
 impl Rescale {
@@ -72,47 +72,24 @@ impl Rescale {
     #[inline(always)]
     unsafe fn new(m: i32, s: i32) -> Rescale {
         let (left, right) = (s.clamp(0, 30), (-s).clamp(0, 31));
-        let mask = (1u32 << right).wrapping_sub(1) as i32;
         // SAFETY: AVX2 by the contract; register-only.
         unsafe {
             Rescale {
                 m: _mm256_set1_epi32(m),
-                left: _mm_cvtsi32_si128(left),
-                left_on: left > 0,
-                right: _mm_cvtsi32_si128(right),
-                mask: _mm256_set1_epi32(mask),
-                half: _mm256_set1_epi32(mask >> 1),
+                left: _mm256_set1_epi32(left),
+                right: _mm256_set1_epi32(right),
+                mask: _mm256_set1_epi32((1u32 << right).wrapping_sub(1) as i32),
             }
         }
     }
 
-    /// `mbqm(x, m, s)` per lane: the saturating left shift, `SRDHM` (no saturating case, `m
-    /// >= 0`), the rounding right shift.
+    /// `mbqm(x, m, s)` per lane.
     ///
     /// # Safety
     /// AVX2 (an AVX2 entry).
     #[inline(always)]
     unsafe fn apply(&self, x: __m256i) -> __m256i {
-        // SAFETY: AVX2 by the contract; register-only.
-        unsafe {
-            let x = if self.left_on {
-                let sh = _mm256_sll_epi32(x, self.left);
-                let ok = _mm256_cmpeq_epi32(_mm256_sra_epi32(sh, self.left), x);
-                let sat = _mm256_xor_si256(_mm256_srai_epi32(x, 31), _mm256_set1_epi32(i32::MAX));
-                _mm256_blendv_epi8(sat, sh, ok)
-            } else {
-                x
-            };
-            let nudge = _mm256_set1_epi64x(1 << 30);
-            let even = _mm256_mul_epi32(x, self.m);
-            let odd = _mm256_mul_epi32(_mm256_srli_epi64(x, 32), _mm256_srli_epi64(self.m, 32));
-            let even = _mm256_srli_epi64(_mm256_add_epi64(even, nudge), 31);
-            let odd = _mm256_slli_epi64(_mm256_add_epi64(odd, nudge), 1);
-            let y = _mm256_blend_epi32(even, odd, 0b1010_1010);
-            let q = _mm256_sra_epi32(y, self.right);
-            let rem = _mm256_and_si256(y, self.mask);
-            let thr = _mm256_sub_epi32(self.half, _mm256_srai_epi32(y, 31));
-            _mm256_sub_epi32(q, _mm256_cmpgt_epi32(rem, thr))
-        }
+        // SAFETY: AVX2 by the contract.
+        unsafe { mbqm8(x, self.m, self.left, self.right, self.mask) }
     }
 }

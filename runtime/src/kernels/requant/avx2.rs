@@ -51,8 +51,6 @@ pub(crate) unsafe fn lean8<B: Act>(
             // `lean8`'s contract.
             unsafe { _mm256_loadu_si256(s.as_ptr().add(8 * g) as *const __m256i) }
         }
-        let nudge = _mm256_set1_epi64x(1 << 30);
-        let max = _mm256_set1_epi32(i32::MAX);
         let big = _mm256_set1_epi32(1 << 24);
         let zp0 = oq.out_zp == 0;
         let (zp, lo, hi) = (
@@ -63,24 +61,7 @@ pub(crate) unsafe fn lean8<B: Act>(
         for g in 0..groups {
             let x = ld(acc, g);
             let (mv, l, r, mk) = (ld(m, g), ld(left, g), ld(right, g), ld(mask, g));
-            // No left shift in the group (the exporter's files have none): the identity.
-            let x1 = if _mm256_testz_si256(l, l) == 1 {
-                x
-            } else {
-                let sh = _mm256_sllv_epi32(x, l);
-                let ok = _mm256_cmpeq_epi32(_mm256_srav_epi32(sh, l), x);
-                let sat = _mm256_xor_si256(_mm256_srai_epi32(x, 31), max);
-                _mm256_blendv_epi8(sat, sh, ok)
-            };
-            let even = _mm256_mul_epi32(x1, mv);
-            let odd = _mm256_mul_epi32(_mm256_srli_epi64(x1, 32), _mm256_srli_epi64(mv, 32));
-            let even = _mm256_srli_epi64(_mm256_add_epi64(even, nudge), 31);
-            let odd = _mm256_slli_epi64(_mm256_srli_epi64(_mm256_add_epi64(odd, nudge), 31), 32);
-            let y = _mm256_blend_epi32(even, odd, 0b1010_1010);
-            let q = _mm256_srav_epi32(y, r);
-            let rem = _mm256_and_si256(y, mk);
-            let thr = _mm256_sub_epi32(_mm256_srai_epi32(mk, 1), _mm256_srai_epi32(y, 31));
-            let q = _mm256_sub_epi32(q, _mm256_cmpgt_epi32(rem, thr));
+            let q = mbqm8(x, mv, l, r, mk);
             // With a zero point of 0 (every int16 tensor) saturating_add(zp) is the identity.
             let q = if zp0 {
                 q
@@ -103,4 +84,44 @@ pub(crate) unsafe fn lean8<B: Act>(
         }
     }
     groups * 8
+}
+
+/// `quant::mbqm(x, m, s)` per lane for `m >= 0` (no `SRDHM` saturating case), with the
+/// shift as `left = clamp(s, 0, 30)`, `right = clamp(-s, 0, 31)` and `mask = 2^right - 1`
+/// per lane: the saturating left shift (skipped where every lane's is 0, the identity), the
+/// high multiply, the rounding right shift. [`lean8`]'s core, and the int16 ADD's
+/// (`fast/add_x86.rs`, with the parameters broadcast).
+///
+/// # Safety
+/// The CPU must have AVX2. Call it from an AVX2 entry (see `dot/avx2.rs`).
+#[inline(always)]
+pub(crate) unsafe fn mbqm8(
+    x: __m256i,
+    m: __m256i,
+    left: __m256i,
+    right: __m256i,
+    mask: __m256i,
+) -> __m256i {
+    // SAFETY: AVX2 by the contract; register-only.
+    unsafe {
+        let x = if _mm256_testz_si256(left, left) == 1 {
+            x
+        } else {
+            let sh = _mm256_sllv_epi32(x, left);
+            let ok = _mm256_cmpeq_epi32(_mm256_srav_epi32(sh, left), x);
+            let max = _mm256_set1_epi32(i32::MAX);
+            let sat = _mm256_xor_si256(_mm256_srai_epi32(x, 31), max);
+            _mm256_blendv_epi8(sat, sh, ok)
+        };
+        let nudge = _mm256_set1_epi64x(1 << 30);
+        let even = _mm256_mul_epi32(x, m);
+        let odd = _mm256_mul_epi32(_mm256_srli_epi64(x, 32), _mm256_srli_epi64(m, 32));
+        let even = _mm256_srli_epi64(_mm256_add_epi64(even, nudge), 31);
+        let odd = _mm256_slli_epi64(_mm256_srli_epi64(_mm256_add_epi64(odd, nudge), 31), 32);
+        let y = _mm256_blend_epi32(even, odd, 0b1010_1010);
+        let q = _mm256_srav_epi32(y, right);
+        let rem = _mm256_and_si256(y, mask);
+        let thr = _mm256_sub_epi32(_mm256_srai_epi32(mask, 1), _mm256_srai_epi32(y, 31));
+        _mm256_sub_epi32(q, _mm256_cmpgt_epi32(rem, thr))
+    }
 }
