@@ -372,9 +372,10 @@ same_bits! {
 }
 
 /// On x86_64 the shapes of the paper network's stem, pointwise and depthwise layers are
-/// prepared (so a `Policy` runs the prepared kernels on them); elsewhere nothing is.
+/// prepared (so a `Policy` runs the prepared kernels on them); on the portable path nothing
+/// is. (The Cortex-M4 prepares the stem alone, as int16 rows; the embedded check runs it.)
 #[test]
-fn the_paper_layers_are_prepared_on_x86_64_only() {
+fn which_paper_layers_are_prepared() {
     let shape = |h: usize, cin: usize, cout: usize, k: usize, stride: usize| ConvShape {
         h,
         w: h,
@@ -392,10 +393,10 @@ fn the_paper_layers_are_prepared_on_x86_64_only() {
     let pointwise = shape(4, 240, 40, 1, 1);
     let dw = shape(8, 96, 96, 3, 2);
     let x86 = cfg!(target_arch = "x86_64");
-    // Stem: 14 input pairs x 16 channels x 2; pointwise 120 x 48 x 2; depthwise 5 tap pairs
-    // x 96 channels x 2.
+    // Stem: its kernel rows (9 values) padded to 10, 15 input pairs x 16 channels x 2;
+    // pointwise 120 x 48 x 2; depthwise 5 tap pairs x 96 channels x 2.
     let expect = |n: usize| if x86 { n } else { 0 };
-    assert_eq!(fast::prepared_len(&stem, false), expect(14 * 16 * 2));
+    assert_eq!(fast::prepared_len(&stem, false), expect(15 * 16 * 2));
     assert_eq!(fast::prepared_len(&pointwise, false), expect(120 * 48 * 2));
     assert_eq!(fast::prepared_len(&dw, true), expect(5 * 96 * 2));
     // A receptive field past the kernel's patch is not prepared.

@@ -47,13 +47,14 @@ fn the_paper_file_decides_the_same_on_every_path() {
 }
 
 #[test]
-fn the_paper_file_prepares_215041_bytes_on_x86_64() {
+fn the_paper_file_prepares_215105_bytes_on_x86_64() {
     let file = fixture("paper-rel-0.5.rpol");
     let prepared = Policy::prepared_bytes(&file).unwrap();
-    // Pointwise layers 66,304 entries, the stem 448, the short Conv1d 32,768 (the long one's
-    // field of 1,024 stays on the file's rows), depthwise 8,000; 2 bytes each and one of slack.
+    // Pointwise layers 66,304 entries, the stem 480 (kernel rows padded from 9 to 10), the
+    // short Conv1d 32,768 (the long one's field of 1,024 stays on the file's rows), depthwise
+    // 8,000; 2 bytes each and one of slack.
     let expected = if cfg!(target_arch = "x86_64") {
-        215_041
+        215_105
     } else {
         0
     };

@@ -9,7 +9,8 @@
 //!
 //! One file per op: `conv.rs` (dense convolutions: the windowed KxK ones, the stem and
 //! Conv1d among them, and the choice of strategy), `packed.rs` (x86_64: dense convolutions
-//! against weights prepared in channels-in-lanes order), `depthwise_x86.rs` (AVX2 against
+//! against weights prepared in channels-in-lanes order; `strip.rs`, its stem by input
+//! rows), `depthwise_x86.rs` (AVX2 against
 //! taps prepared in pairs), `pointwise.rs`, `depthwise.rs`, `fc.rs`,
 //! `add.rs` (the table lookups are the reference's own code, compiled per path); `rows.rs` holds what they share (the scratch, the row sweeps). This file holds
 //! [`Fast`], the kernels bound to one [`KernelPath`], and the dispatch to each path.
@@ -37,6 +38,8 @@ mod lut_x86;
 mod packed;
 mod pointwise;
 mod rows;
+#[cfg(target_arch = "x86_64")]
+mod strip;
 
 #[cfg(reins_arm_dsp)]
 use super::dot::ArmDsp;

@@ -3,7 +3,9 @@
 //! channels in SIMD lanes, no horizontal sums). [`PX`] output pixels' receptive fields are
 //! widened side by side, then each block of 16 channels sweeps them together, so that one
 //! weight load serves every pixel of the group (XNNPACK's and oneDNN's register tile of
-//! pixels x channels); the last `pixels % PX` go one at a time.
+//! pixels x channels); the last `pixels % PX` go one at a time. A windowed layer with short
+//! kernel rows (the stem) reads its fields in place in a strip of widened input rows instead
+//! (`strip.rs`), one kernel row at a time, against its rows padded to whole pairs.
 //!
 //! The transposed weights come from [`prepare`]: `Policy::new` writes them once into the
 //! arena (`crate::prepared`), so a step never transposes; [`super::Fast::conv`] on the file's
@@ -13,6 +15,7 @@
 use super::conv::fill_patch;
 use super::pointwise::is_pointwise;
 use super::rows::load_bias;
+use super::strip;
 use crate::kernels::dot::transposed::{self as tr, Transposed, CB, PX};
 use crate::kernels::requant::{ChannelParams, BLOCK};
 use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
@@ -24,6 +27,9 @@ pub const FIELD: usize = 512;
 
 /// The i16 entries [`prepare`] writes for `s`, or 0 where [`conv`] does not take it.
 pub fn entries(s: &ConvShape) -> usize {
+    if strip::takes(s) {
+        return tr::entries(s.kh * strip::span(s), s.cout);
+    }
     let field = s.kh * s.kw * s.cin;
     if field == 0 || field > FIELD {
         return 0;
@@ -32,12 +38,34 @@ pub fn entries(s: &ConvShape) -> usize {
 }
 
 /// Writes the transposed weights of `s` (rows `w`, `[cout][kh][kw][cin]`) into `out`, which
-/// holds [`entries`] values (nothing for a shape this kernel does not take).
+/// holds [`entries`] values (nothing for a shape this kernel does not take): for a layer the
+/// strip kernel takes, its rows padded to whole pairs first (`strip::padded_weights`).
 pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
     let n = entries(s);
-    if n > 0 {
-        tr::transpose(w, s.kh * s.kw * s.cin, s.cout, &mut out[..n]);
+    if n == 0 {
+        return;
     }
+    if strip::takes(s) {
+        let (coutp, out) = (tr::padded_cout(s.cout), &mut out[..n]);
+        out.fill(0);
+        strip::padded_weights(s, w, |co, k, v| {
+            out[((k / 2) * coutp + co) * 2 + k % 2] = v as i16;
+        });
+        return;
+    }
+    tr::transpose(w, s.kh * s.kw * s.cin, s.cout, &mut out[..n]);
+}
+
+/// Where a strip tile's receptive fields lie: pixel `j`'s field is, for each kernel row
+/// `g < segs`, `buf[g * row + j * stride..][..len]`, against the weights from `g * wstep`.
+#[derive(Clone, Copy)]
+struct Fields<'a> {
+    buf: &'a [i16],
+    row: usize,
+    segs: usize,
+    stride: usize,
+    len: usize,
+    wstep: usize,
 }
 
 /// The convolution `s` against `wt` (from [`prepare`] for `s`).
@@ -57,8 +85,11 @@ pub(super) fn conv<I: Transposed, A: Act, B: Act>(
     assert!(field <= FIELD && entries(s) > 0 && wt.len() >= entries(s));
     assert!(x.len() >= s.in_len() && out.len() >= s.out_len() && q.covers(s.cout));
     // Each pixel's patch at `j * even`; the odd field's last pair is completed by a zero.
-    let mut p = [0i16; PX * FIELD];
     let mut rq = ChannelParams::new();
+    if strip::takes(s) {
+        return conv_strip(isa, s, x, wt, q, oq, out, &mut rq);
+    }
+    let mut p = [0i16; PX * FIELD];
     // One block of spare columns past BLOCK: the last block's copies are whole ones (its
     // padded channels, bias 0, are never requantized).
     let (mut acc, mut bias) = ([[0i32; BLOCK + CB]; PX], [0i32; BLOCK + CB]);
@@ -117,6 +148,113 @@ pub(super) fn conv<I: Transposed, A: Act, B: Act>(
             }
         }
         i += n;
+    }
+}
+
+/// A layer `strip::takes`: output row by output row, its fields read in the strip.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn conv_strip<I: Transposed, A: Act, B: Act>(
+    isa: I,
+    s: &ConvShape,
+    x: &[A],
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+    rq: &mut ChannelParams,
+) {
+    let sp = strip::span(s);
+    let (mut st, mut sums) = (strip::Strip::new(s), Sums::new());
+    for oy in 0..s.ho {
+        st.rows(s, x, oq.in_zp, oy);
+        let mut ox = 0;
+        while ox < s.wo {
+            let n = (s.wo - ox).min(PX);
+            let f = Fields {
+                buf: &st.buf()[ox * s.stride * s.cin..],
+                row: st.len(),
+                segs: s.kh,
+                stride: s.stride * s.cin,
+                len: sp,
+                wstep: (sp / 2) * tr::padded_cout(s.cout) * 2,
+            };
+            let o = &mut out[(oy * s.wo + ox) * s.cout..][..n * s.cout];
+            tile(isa, &f, n, wt, q, oq, rq, &mut sums, s.cout, o);
+            ox += n;
+        }
+    }
+}
+
+/// A strip tile's sums and its channels' biases, zeroed once per call (5 KiB: per tile it
+/// cost a third of the stem). One block of spare columns past BLOCK:
+/// the last block's copies are whole ones (its padded channels, bias 0, are never
+/// requantized).
+struct Sums {
+    acc: [[i32; BLOCK + CB]; PX],
+    bias: [i32; BLOCK + CB],
+}
+
+impl Sums {
+    #[inline(always)]
+    fn new() -> Sums {
+        Sums {
+            acc: [[0; BLOCK + CB]; PX],
+            bias: [0; BLOCK + CB],
+        }
+    }
+}
+
+/// `n <= PX` output pixels (fields `f`, outputs `out`, `n * cout` long): every block of 16
+/// channels summed over the fields from the biases, then each pixel requantized.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn tile<I: Transposed, B: Act>(
+    isa: I,
+    f: &Fields<'_>,
+    n: usize,
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    rq: &mut ChannelParams,
+    sums: &mut Sums,
+    cout: usize,
+    out: &mut [B],
+) {
+    let coutp = tr::padded_cout(cout);
+    let Sums { acc, bias } = sums;
+    // Channels in chunks of up to BLOCK (all of the paper's layers in one): every block of
+    // the chunk summed, then each pixel's chunk requantized in one call.
+    for c0 in (0..cout).step_by(BLOCK) {
+        let nc = (cout - c0).min(BLOCK);
+        load_bias(q, c0, &mut bias[..nc]);
+        for cb in (c0..c0 + nc).step_by(CB) {
+            // Fixed-size copies (a variable-length one is a `memcpy` call per block).
+            let b: [i32; CB] = bias[cb - c0..][..CB].try_into().unwrap_or([0; CB]);
+            let mut blk = [b; PX];
+            for g in 0..f.segs {
+                let (src, w) = (&f.buf[g * f.row..], &wt[g * f.wstep..]);
+                // `block_px` takes pixels a whole number of pairs apart (the stem's are 6
+                // values apart); an odd stride (3 channels at stride 1) goes pixel by pixel.
+                if n == PX && f.stride.is_multiple_of(2) {
+                    isa.block_px(src, f.stride, f.len, w, coutp, cb, &mut blk);
+                } else {
+                    for (j, a) in blk.iter_mut().enumerate().take(n) {
+                        isa.block(&src[j * f.stride..][..f.len], w, coutp, cb, a);
+                    }
+                }
+            }
+            for (a, b) in acc.iter_mut().zip(&blk).take(n) {
+                // `acc` has BLOCK + CB columns: a whole block always fits.
+                if let Ok(a) = <&mut [i32; CB]>::try_from(&mut a[cb - c0..][..CB]) {
+                    *a = *b;
+                }
+            }
+        }
+        for (j, a) in acc.iter().enumerate().take(n) {
+            let o = &mut out[j * cout + c0..][..nc];
+            rq.apply(isa, q, c0, cout, &a[..nc], oq, o);
+        }
     }
 }
 
