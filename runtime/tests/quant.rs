@@ -302,3 +302,72 @@ fn requant_dsp_matches_requant_i8() {
         check(acc, m, s, &clamps[(i % 4) as usize]);
     }
 }
+
+/// `kernels::requant::MbqmRight` and `mbqm_dsp` (the int16 ADD's rescalings on every path
+/// without a SIMD ADD) against `quant::mbqm`, unclamped: edge accumulators and multipliers
+/// with every right shift (0 and 1 too, the ADD inputs' usual ones), then a deterministic
+/// random sweep; and both refuse what their formulas do not cover.
+#[test]
+fn mbqm_right_and_dsp_match_mbqm() {
+    use runtime::kernels::requant::{dsp_params, mbqm_dsp, MbqmRight};
+    use runtime::quant::mbqm;
+    let check = |acc: i32, m: i32, s: i32| {
+        let want = mbqm(acc, m, s);
+        let r = MbqmRight::new(m, s).expect("in MbqmRight's domain");
+        assert_eq!(r.apply(acc), want, "MbqmRight: acc {acc} m {m} s {s}");
+        if let Some((khi, sh)) = dsp_params(m, s) {
+            assert_eq!(
+                mbqm_dsp(acc, m, khi, sh),
+                want,
+                "mbqm_dsp: acc {acc} m {m} s {s}"
+            );
+        }
+    };
+    let accs = [
+        i32::MIN,
+        i32::MIN + 1,
+        -(1 << 30) - 1,
+        -(1 << 30),
+        -65536 * 32768,
+        -257,
+        -3,
+        -2,
+        -1,
+        0,
+        1,
+        2,
+        255,
+        32767 << 15,
+        1 << 30,
+        i32::MAX,
+    ];
+    let mults = [0, 1, 3, (1 << 30) - 1, 1 << 30, 1_500_000_000, i32::MAX];
+    for s in (-40..=0).rev() {
+        for &a in &accs {
+            for &m in &mults {
+                check(a, m, s);
+            }
+        }
+    }
+    let mut st = 0x2545_F491_4F6C_DD1Du64;
+    let mut next = move || {
+        st ^= st << 13;
+        st ^= st >> 7;
+        st ^= st << 17;
+        st
+    };
+    for _ in 0..1_000_000u32 {
+        let r = next();
+        let s = -((r % 32) as i32);
+        let m = (next() >> 33) as i32;
+        let acc = (next() as i32) >> ((r >> 8) % 31);
+        check(acc, m, s);
+    }
+    assert!(MbqmRight::new(-1, 0).is_none());
+    assert!(MbqmRight::new(1 << 30, 1).is_none());
+    assert_eq!(dsp_params(-1, -5), None);
+    assert_eq!(dsp_params(1 << 30, -1), None);
+    assert_eq!(dsp_params(1 << 30, 0), None);
+    assert_eq!(dsp_params(1 << 30, 3), None);
+    assert_eq!(dsp_params(1 << 30, -2), Some((1, 1)));
+}

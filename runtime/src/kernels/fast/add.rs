@@ -1,9 +1,12 @@
 //! TFLite's ADD, int8 and int16. int8 tabulates each input's rescaling (256 entries per
-//! input) once per call; int16 (65,536 codes) runs the reference formula. One implementation
-//! for every kernel path (AVX2's entry compiles it with AVX2); it must equal
-//! [`crate::kernels::reference::add`] bit for bit.
+//! input) once per call; int16 (65,536 codes: no table) computes the three rescalings with
+//! the requantization's 64-bit formulas (`requant::MbqmRight`, `requant_dsp`: one
+//! multiply-add and a shift, no saturation guards) where the multipliers are non-negative
+//! and the shifts right ones, as the exporter's are, and the reference formula otherwise. One
+//! implementation for every kernel path without a SIMD ADD (the AVX2 and AVX-512 paths run
+//! `add_x86.rs`); it must equal [`crate::kernels::reference::add`] bit for bit.
 
-use crate::kernels::requant::requant_dsp;
+use crate::kernels::requant::{dsp_params, requant_dsp, MbqmRight};
 use crate::kernels::{reference, Act, AddParams, OutQuant};
 use crate::quant::{mbqm, requant_i8};
 
@@ -20,7 +23,60 @@ pub(super) fn add<A: Act>(p: &AddParams, a: &[A], b: &[A], out: &mut [A]) {
             return add_i8(p, a8, b8, o8);
         }
     }
+    if let (Some(a16), Some(b16)) = (A::as_i16(a), A::as_i16(b)) {
+        if let Some(o16) = A::as_i16_mut(out) {
+            if add_i16(p, a16, b16, o16) {
+                return;
+            }
+        }
+    }
     reference::add(p, a, b, out)
+}
+
+/// int16 ADD with the inputs' rescalings by `MbqmRight` (one 64-bit multiply-add and a
+/// shift each) and the output's by `requant_dsp` where it lies in its domain (`MbqmRight`
+/// and the clamp otherwise); false (nothing written) for a negative multiplier or a left
+/// shift. The general formula's guards cost the Cortex-M4 about 100 instructions an
+/// element.
+#[cfg_attr(target_arch = "x86_64", inline(always))]
+fn add_i16(p: &AddParams, a: &[i16], b: &[i16], out: &mut [i16]) -> bool {
+    let (Some(ra), Some(rb), Some(ro)) = (
+        MbqmRight::new(p.a_multiplier, p.a_shift),
+        MbqmRight::new(p.b_multiplier, p.b_shift),
+        MbqmRight::new(p.out_multiplier, p.out_shift),
+    ) else {
+        return false;
+    };
+    assert!(a.len() >= out.len() && b.len() >= out.len());
+    let ls = p.left_shift.min(30);
+    let oq = OutQuant {
+        in_zp: 0,
+        out_zp: p.out_zp,
+        min: p.min,
+        max: p.max,
+    };
+    // As the reference: the left shift cannot overflow a validated file's codes, and wraps
+    // (as its `wrapping_shl`) for a hand-made one.
+    let sum = |av: i16, bv: i16| {
+        let a1 = (av as i32).wrapping_sub(p.a_zp).wrapping_shl(ls);
+        let b1 = (bv as i32).wrapping_sub(p.b_zp).wrapping_shl(ls);
+        ra.apply(a1).wrapping_add(rb.apply(b1))
+    };
+    let pairs = out.iter_mut().zip(a).zip(b);
+    match dsp_params(p.out_multiplier, p.out_shift) {
+        Some((ko, so)) => {
+            for ((o, &av), &bv) in pairs {
+                *o = requant_dsp(sum(av, bv), p.out_multiplier, ko, so, &oq) as i16;
+            }
+        }
+        None => {
+            for ((o, &av), &bv) in pairs {
+                let r = ro.apply(sum(av, bv));
+                *o = r.saturating_add(oq.out_zp).clamp(oq.min, oq.max) as i16;
+            }
+        }
+    }
+    true
 }
 
 #[cfg_attr(target_arch = "x86_64", inline(always))]

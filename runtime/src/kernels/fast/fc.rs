@@ -3,30 +3,57 @@
 //! against blocks of `ACC` weight rows. Must equal [`crate::kernels::reference::fc`] and
 //! [`crate::kernels::reference::fc_i32`] bit for bit.
 
-use super::rows::{load_bias, rows_into, Matrix, Scratch};
+use super::rows::{load_bias, rows_into, Lanes, Matrix};
 use super::{ACC, CHUNK};
 use crate::kernels::dot::Isa;
 use crate::kernels::requant::ChannelParams;
 use crate::kernels::{Act, ChannelQuant, OutQuant};
 use crate::quant::mbqm;
 
+/// A fully connected layer's own scratch: one chunk of the widened input and one block of
+/// sums, 2 KiB, where the convolutions' [`super::rows::Scratch`] is 8 KiB (zeroing which
+/// cost the Cortex-M4 about 2,400 instructions more per layer, eleven layers a step).
+struct FcScratch {
+    p: [i16; CHUNK],
+    acc: [i32; ACC],
+}
+
+impl FcScratch {
+    #[inline(always)]
+    fn new() -> FcScratch {
+        FcScratch {
+            p: [0; CHUNK],
+            acc: [0; ACC],
+        }
+    }
+
+    #[inline(always)]
+    fn lanes(&mut self) -> Lanes<'_> {
+        Lanes {
+            p: &mut self.p,
+            acc: &mut self.acc,
+        }
+    }
+}
+
 /// Fully connected core: calls `emit(c0, acc)` with `acc[c] = bias[c0 + c] + Σ_i
 /// w[c0 + c][i] * (x[i] - zp)` for consecutive blocks of output channels.
 #[inline(always)]
 pub(super) fn fc_core<I: Isa, A: Act>(
     isa: I,
-    sc: &mut Scratch,
+    sc: Lanes<'_>,
     x: &[A],
     zp: i32,
     m: Matrix<'_>,
     mut emit: impl FnMut(usize, &[i32]),
 ) {
     let Matrix { w, q, n, cout } = m;
+    let Lanes { p: buf, acc: sums } = sc;
     for c0 in (0..cout).step_by(ACC) {
-        let acc = &mut sc.acc[..(cout - c0).min(ACC)];
+        let acc = &mut sums[..(cout - c0).min(ACC)];
         load_bias(q, c0, acc);
         for i0 in (0..n).step_by(CHUNK) {
-            let p = &mut sc.p[..(n - i0).min(CHUNK)];
+            let p = &mut buf[..(n - i0).min(CHUNK)];
             A::widen(&x[i0..i0 + p.len()], zp, p);
             isa.prepare(p);
             rows_into(isa, p, w, n, i0, c0, acc);
@@ -51,8 +78,8 @@ pub(super) fn fc<I: Isa, A: Act, B: Act>(
 ) {
     assert!(x.len() >= n && w.len() >= n * cout && out.len() >= cout && q.covers(cout));
     let m = Matrix { w, q, n, cout };
-    let mut rq = ChannelParams::new();
-    fc_core(isa, &mut Scratch::new(), x, oq.in_zp, m, |c0, acc| {
+    let (mut rq, mut sc) = (ChannelParams::new(), FcScratch::new());
+    fc_core(isa, sc.lanes(), x, oq.in_zp, m, |c0, acc| {
         rq.apply(isa, q, c0, cout, acc, oq, &mut out[c0..]);
     });
 }
@@ -73,7 +100,8 @@ pub(super) fn fc_i32<I: Isa, A: Act>(
 ) {
     assert!(x.len() >= n && w.len() >= n * cout && out.len() >= 4 * cout && q.covers(cout));
     let m = Matrix { w, q, n, cout };
-    fc_core(isa, &mut Scratch::new(), x, in_zp, m, |c0, acc| {
+    let mut sc = FcScratch::new();
+    fc_core(isa, sc.lanes(), x, in_zp, m, |c0, acc| {
         for (c, &a) in acc.iter().enumerate() {
             let (_, m, s) = q.get(c0 + c);
             out[4 * (c0 + c)..4 * (c0 + c) + 4].copy_from_slice(&mbqm(a, m, s).to_le_bytes());

@@ -32,6 +32,7 @@ mod depthwise;
 #[cfg(target_arch = "x86_64")]
 mod depthwise_x86;
 mod fc;
+mod lut;
 #[cfg(target_arch = "x86_64")]
 mod lut_x86;
 #[cfg(target_arch = "x86_64")]
@@ -369,8 +370,9 @@ impl Fast {
         lut(Some(self), table, x, out)
     }
 
-    /// Elementwise int16 lookup with interpolation: [`super::reference::lut16`] itself, or
-    /// on the AVX2 and AVX-512 paths a gather of both samples per element (`lut_x86.rs`).
+    /// Elementwise int16 lookup with interpolation: [`super::reference::lut16`]'s formula
+    /// with both samples read as one word (`lut.rs`), or on the AVX2 and AVX-512 paths a
+    /// gather of both per element (`lut_x86.rs`).
     pub fn lut16(self, table: &[u8], x: &[i16], out: &mut [i16]) {
         lut16(Some(self), table, x, out)
     }
@@ -397,7 +399,8 @@ pub(crate) fn lut(fast: Option<Fast>, table: &[u8; 256], x: &[i8], out: &mut [i8
     reference::lut(table, x, out)
 }
 
-/// [`Fast::lut16`] on `fast`, or the reference for `None` (as [`lut`]).
+/// [`Fast::lut16`] on `fast` (a gather on AVX2, `lut.rs`'s word loads elsewhere), or the
+/// reference for `None`.
 #[inline(always)]
 pub(crate) fn lut16(fast: Option<Fast>, table: &[u8], x: &[i16], out: &mut [i16]) {
     #[cfg(target_arch = "x86_64")]
@@ -413,8 +416,10 @@ pub(crate) fn lut16(fast: Option<Fast>, table: &[u8], x: &[i16], out: &mut [i16]
             return unsafe { avx2::lut16(i, table, x, out) };
         }
     }
-    let _ = fast;
-    reference::lut16(table, x, out)
+    match fast {
+        Some(_) => lut::lut16(table, x, out),
+        None => reference::lut16(table, x, out),
+    }
 }
 
 /// The i16 entries [`prepare`] writes for the convolution `s` (`depthwise` or dense): on

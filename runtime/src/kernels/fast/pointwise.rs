@@ -80,9 +80,16 @@ pub(super) fn pointwise<I: Isa, A: Act, B: Act>(
             n: s.cin,
             cout: s.cout,
         };
-        fc_core(isa, sc, &x[xi..xi + s.cin], oq.in_zp, m, |c0, acc| {
-            rq.apply(isa, q, c0, s.cout, acc, oq, &mut o[c0..]);
-        });
+        fc_core(
+            isa,
+            sc.lanes(),
+            &x[xi..xi + s.cin],
+            oq.in_zp,
+            m,
+            |c0, acc| {
+                rq.apply(isa, q, c0, s.cout, acc, oq, &mut o[c0..]);
+            },
+        );
     }
 }
 

@@ -130,7 +130,23 @@ pub(super) struct Scratch {
     pub(super) row: [i8; PATCH],
 }
 
+/// The part of a scratch the fully connected core uses: the widened chunk (at least
+/// `CHUNK` long) and the sums (at least `ACC`).
+pub(super) struct Lanes<'s> {
+    pub(super) p: &'s mut [i16],
+    pub(super) acc: &'s mut [i32],
+}
+
 impl Scratch {
+    /// The chunk and sums for [`super::fc`]'s core.
+    #[inline(always)]
+    pub(super) fn lanes(&mut self) -> Lanes<'_> {
+        Lanes {
+            p: &mut self.p,
+            acc: &mut self.acc,
+        }
+    }
+
     pub(super) fn new() -> Scratch {
         Scratch {
             p: [0; PATCH],

@@ -18,6 +18,7 @@
 use super::dot::Isa;
 use super::{Act, ChannelQuant, OutQuant};
 use crate::quant::requant;
+use core::mem::MaybeUninit;
 
 #[cfg(reins_arm_dsp)]
 mod arm_dsp;
@@ -44,6 +45,63 @@ pub fn requant_lean(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &Out
     r.saturating_add(oq.out_zp).clamp(oq.min, oq.max)
 }
 
+/// `quant::mbqm(acc, m, -e)` for one multiplier `m >= 0` and right shift `e` in `0..=31`
+/// (no left shift), decoded once, each value then one 64-bit multiply-add and shifts:
+/// - `e >= 1`: [`requant_dsp`]'s derivation, `floor((acc m + 2^30 + 2^(30+e) - [acc < 0]
+///   2^31) / 2^(31+e))` (the sign of `acc` may stand for the sign of SRDHM's result from
+///   `e = 1`), the nudge built as a `hi:lo` pair: `lo = 2^30 | ((acc ^ flip) & 2^31)`, `hi =
+///   khi + ((acc >> 31) & hmask)`; for `e >= 2` that is `requant_dsp`'s (`flip = 0`, `khi =
+///   2^(e-2)`, `hmask = -1`), for `e = 1` the whole nudge sits in the low word (`flip = -1`,
+///   `khi = 0`, `hmask = 0`); the result is the high word shifted by `e - 1`;
+/// - `e = 0`: SRDHM alone, `floor((acc m + 2^30) / 2^31)`.
+///
+/// The sums stay within ±2^63 (`|acc m| < 2^62`, the nudge below 2^62). The int16 ADD's
+/// input rescalings (right shifts 0 and 1) take it; `tests/quant.rs` checks it against
+/// `quant::mbqm`.
+#[derive(Clone, Copy, Debug)]
+pub struct MbqmRight {
+    m: i32,
+    e: u32,
+    khi: i32,
+    hmask: i32,
+    flip: u32,
+}
+
+impl MbqmRight {
+    /// The rescaling by multiplier `m` and shift `s`, or `None` outside the domain (a
+    /// negative multiplier, a left shift).
+    pub fn new(m: i32, s: i32) -> Option<MbqmRight> {
+        if m < 0 || s > 0 {
+            return None;
+        }
+        let e = (-s).min(31) as u32;
+        let (khi, hmask, flip) = match e {
+            0 | 1 => (0, 0, u32::MAX),
+            _ => (1i32 << (e - 2), -1, 0),
+        };
+        Some(MbqmRight {
+            m,
+            e,
+            khi,
+            hmask,
+            flip,
+        })
+    }
+
+    /// `quant::mbqm(acc, m, s)`.
+    #[inline(always)]
+    pub fn apply(&self, acc: i32) -> i32 {
+        let p = acc as i64 * self.m as i64;
+        if self.e == 0 {
+            return ((p + (1 << 30)) >> 31) as i32;
+        }
+        let lo = (((acc as u32) ^ self.flip) & 0x8000_0000) | 0x4000_0000;
+        let hi = self.khi.wrapping_add((acc >> 31) & self.hmask);
+        let t = (((hi as i64) << 32) | lo as i64).wrapping_add(p);
+        ((t >> 32) as i32) >> (self.e - 1)
+    }
+}
+
 /// The clamped code `quant::requant(acc, m, -e, ...)` gives (any output type), for `m >= 0`
 /// and a right shift `e` in `2..=31` (no left shift), with `khi = 2^(e - 2)` and `sh = e - 1` precomputed: one 64-bit multiply-add
 /// (`SMLAL` on a Cortex-M4) and one shift instead of the high multiply and the rounding
@@ -63,26 +121,50 @@ pub fn requant_lean(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &Out
 /// `tests/quant.rs` checks it against `requant_i8` over the edges and a random sweep.
 #[inline(always)]
 pub fn requant_dsp(acc: i32, m: i32, khi: i32, sh: u32, oq: &OutQuant) -> i32 {
+    mbqm_dsp(acc, m, khi, sh)
+        .saturating_add(oq.out_zp)
+        .clamp(oq.min, oq.max)
+}
+
+/// `quant::mbqm(acc, m, -e)` (before any zero point and clamp) by [`requant_dsp`]'s
+/// formula, under its conditions (`m >= 0`, `e` in `2..=31`, `khi = 2^(e - 2)`,
+/// `sh = e - 1`): the value its derivation shows the high word shifted by `sh` to be.
+#[inline(always)]
+pub fn mbqm_dsp(acc: i32, m: i32, khi: i32, sh: u32) -> i32 {
     let lo = ((acc as u32) & 0x8000_0000) | 0x4000_0000;
     let hi = khi.wrapping_add(acc >> 31);
     let nudge = ((hi as i64) << 32) | lo as i64;
     let t = nudge.wrapping_add(acc as i64 * m as i64);
-    let r = ((t >> 32) as i32) >> (sh & 31);
-    r.saturating_add(oq.out_zp).clamp(oq.min, oq.max)
+    ((t >> 32) as i32) >> (sh & 31)
+}
+
+/// `(khi, sh)` of [`requant_dsp`] and [`mbqm_dsp`] for multiplier `m` and shift `s`, or
+/// `None` outside their domain (a negative multiplier, a right shift below 2).
+#[inline(always)]
+pub fn dsp_params(m: i32, s: i32) -> Option<(i32, u32)> {
+    if m < 0 || s > -2 {
+        return None;
+    }
+    let right = (-s).min(31) as u32;
+    Some((1i32 << (right - 2), right - 1))
 }
 
 /// Decoded multipliers and shifts of channels `[base, base + len)`.
+///
+/// The arrays start uninitialised: zeroing their 8 KiB on every kernel call cost the
+/// Cortex-M4 about 4,000 instructions a call, and only `[0, len)` is ever read, which
+/// `ensure` has just written (`written` hands out exactly that range).
 pub struct ChannelParams {
-    m: [i32; BLOCK],
-    left: [i32; BLOCK],
-    right: [i32; BLOCK],
-    mask: [i32; BLOCK],
+    m: [MaybeUninit<i32>; BLOCK],
+    left: [MaybeUninit<i32>; BLOCK],
+    right: [MaybeUninit<i32>; BLOCK],
+    mask: [MaybeUninit<i32>; BLOCK],
     /// `2^(32 - right)` as a u32 bit pattern (0 for `right = 0`): the SSE2 path's variable
     /// right shift is a multiply-high by it.
-    rmul: [i32; BLOCK],
+    rmul: [MaybeUninit<i32>; BLOCK],
     /// `(m, 2^(right - 2), right - 1)` per channel, for [`requant_dsp`] (meaningful when
     /// `dsp`), side by side: the Cortex-M4 loads a channel's three with one `LDM`.
-    dsp_k: [[i32; 3]; BLOCK],
+    dsp_k: [MaybeUninit<[i32; 3]>; BLOCK],
     base: usize,
     len: usize,
     /// Every multiplier of the block is non-negative (the lean path is exact).
@@ -90,6 +172,15 @@ pub struct ChannelParams {
     /// Every channel of the block has `m >= 0`, no left shift and `right >= 2`
     /// ([`requant_dsp`] is exact).
     dsp: bool,
+}
+
+/// Entries `[k, k + n)` of `a`, whose `[0, len)` are initialised; panics past `len`.
+#[inline(always)]
+fn written<T>(a: &[MaybeUninit<T>], len: usize, k: usize, n: usize) -> &[T] {
+    let s = &a[..len][k..k + n];
+    // SAFETY: `s` lies in `[0, len)`, which `ensure` wrote in full before setting `len`
+    // (every entry, for every channel of the block); `MaybeUninit<T>` has `T`'s layout.
+    unsafe { &*(s as *const [MaybeUninit<T>] as *const [T]) }
 }
 
 impl Default for ChannelParams {
@@ -101,12 +192,12 @@ impl Default for ChannelParams {
 impl ChannelParams {
     pub fn new() -> ChannelParams {
         ChannelParams {
-            m: [0; BLOCK],
-            left: [0; BLOCK],
-            right: [0; BLOCK],
-            mask: [0; BLOCK],
-            rmul: [0; BLOCK],
-            dsp_k: [[0; 3]; BLOCK],
+            m: [MaybeUninit::uninit(); BLOCK],
+            left: [MaybeUninit::uninit(); BLOCK],
+            right: [MaybeUninit::uninit(); BLOCK],
+            mask: [MaybeUninit::uninit(); BLOCK],
+            rmul: [MaybeUninit::uninit(); BLOCK],
+            dsp_k: [MaybeUninit::uninit(); BLOCK],
             base: 0,
             len: 0,
             lean: false,
@@ -130,20 +221,20 @@ impl ChannelParams {
             let m = i32::from_le_bytes([m[0], m[1], m[2], m[3]]);
             let s = s as i8 as i32;
             let right = (-s).clamp(0, 31) as u32;
-            self.m[j] = m;
-            self.left[j] = s.clamp(0, 30);
-            self.right[j] = right as i32;
-            self.mask[j] = (1u32 << right).wrapping_sub(1) as i32;
-            self.rmul[j] = if right == 0 {
+            self.m[j].write(m);
+            self.left[j].write(s.clamp(0, 30));
+            self.right[j].write(right as i32);
+            self.mask[j].write((1u32 << right).wrapping_sub(1) as i32);
+            self.rmul[j].write(if right == 0 {
                 0
             } else {
                 (1u64 << (32 - right)) as u32 as i32
-            };
-            self.dsp_k[j] = [
+            });
+            self.dsp_k[j].write([
                 m,
                 1i32.wrapping_shl(right.wrapping_sub(2)),
                 right as i32 - 1,
-            ];
+            ]);
             self.lean &= m >= 0;
             self.dsp &= m >= 0 && s <= -2;
         }
@@ -168,11 +259,15 @@ impl ChannelParams {
         let n = acc.len();
         self.ensure(q, c0, n, total);
         let k = c0 - self.base;
-        let (m, mask) = (&self.m[k..k + n], &self.mask[k..k + n]);
-        let (left, right) = (&self.left[k..k + n], &self.right[k..k + n]);
-        let rmul = &self.rmul[k..k + n];
+        let len = self.len;
+        let (m, mask) = (written(&self.m, len, k, n), written(&self.mask, len, k, n));
+        let (left, right) = (
+            written(&self.left, len, k, n),
+            written(&self.right, len, k, n),
+        );
+        let rmul = written(&self.rmul, len, k, n);
         let out = &mut out[..n];
-        let dk = &self.dsp_k[k..k + n];
+        let dk = written(&self.dsp_k, len, k, n);
         if I::DSP_REQUANT && self.dsp {
             #[cfg(reins_arm_dsp)]
             arm_dsp::run(acc, dk, oq, out);
