@@ -157,6 +157,42 @@ fn conv_case(depthwise: bool, one_d: bool) -> impl Strategy<Value = Conv> {
         )
 }
 
+/// A dense case with many output channels: the x86 prepared kernels sum them one, two or
+/// three blocks of 16 at a time and in chunks of 256, so every grouping and a second chunk
+/// are crossed (past 48 and past 256 channels); kernels 1 (pointwise, read in place with
+/// int16 inputs) and 3 (the stem's strip).
+fn wide_conv_case() -> impl Strategy<Value = Conv> {
+    let (hw, cin, cout) = if MIRI { (4, 8, 70) } else { (6, 48, 300) };
+    (
+        1usize..hw,
+        1usize..hw,
+        1usize..cin,
+        prop_oneof![17usize..cout.min(120), 250usize..cout.max(251)],
+        prop::sample::select(vec![1usize, 3]),
+        1usize..3,
+        any::<u64>(),
+    )
+        .prop_filter_map("window must fit", |(h, w, cin, cout, k, stride, seed)| {
+            let pad = k / 2;
+            let ho = (h + 2 * pad).checked_sub(k)? / stride + 1;
+            let wo = (w + 2 * pad).checked_sub(k)? / stride + 1;
+            let s = ConvShape {
+                h,
+                w,
+                cin,
+                ho,
+                wo,
+                cout,
+                kh: k,
+                kw: k,
+                stride,
+                pad_h: pad,
+                pad_w: pad,
+            };
+            Some(Conv { s, seed })
+        })
+}
+
 /// A case's data: activations, weights, per-channel quantization and the output's.
 fn conv_data<A: Act, B: Act>(c: &Conv, depthwise: bool) -> (Vec<A>, Vec<i8>, Quant, OutQuant) {
     let mut rng = Rng(c.seed);
@@ -369,6 +405,8 @@ same_bits! {
     depthwise_prepared: conv_case(true, false) => |c, k| run_conv_prepared::<i8, i8>(&c, true, k);
     depthwise_i16_prepared: conv_case(true, false) => |c, k| run_conv_prepared::<i16, i16>(&c, true, k);
     depthwise_i16_to_i8_prepared: conv_case(true, false) => |c, k| run_conv_prepared::<i16, i8>(&c, true, k);
+    conv2d_i16_wide_prepared: wide_conv_case() => |c, k| run_conv_prepared::<i16, i16>(&c, false, k);
+    conv2d_i8_to_i16_wide_prepared: wide_conv_case() => |c, k| run_conv_prepared::<i8, i16>(&c, false, k);
 }
 
 /// On x86_64 the shapes of the paper network's stem, pointwise and depthwise layers are

@@ -11,7 +11,7 @@
 //! `#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]` entries (`fast/avx512.rs`),
 //! and only an [`Avx512`] value, which exists only where the CPU has those, calls them.
 
-use super::transposed::{Transposed, CB, PX};
+use super::transposed::{Fields, Transposed, CB, PX, ROW};
 use super::{Avx2, Isa, Pairs};
 use crate::kernels::{Act, OutQuant};
 use core::arch::x86_64::*;
@@ -241,6 +241,181 @@ impl Transposed for Avx512 {
             }
             for ((o, a), b) in acc.iter_mut().zip(a).zip(b) {
                 _mm512_storeu_si512(o.as_mut_ptr() as *mut _, _mm512_add_epi32(a, b));
+            }
+        }
+    }
+
+    /// Every segment swept with the sums in registers (stored once, not once per segment).
+    #[inline(always)]
+    fn segs_px(
+        self,
+        f: &Fields<'_>,
+        wt: &[i16],
+        coutp: usize,
+        cb: usize,
+        acc: &mut [[i32; CB]; PX],
+    ) {
+        let kp = f.len / 2;
+        assert!(f.len.is_multiple_of(2) && f.stride.is_multiple_of(2) && f.segs > 0);
+        assert!(cb + CB <= coutp);
+        assert!(f.buf.len() >= (f.segs - 1) * f.row + (PX - 1) * f.stride + f.len);
+        assert!(kp == 0 || wt.len() >= (f.segs - 1) * f.wstep + ((kp - 1) * coutp + cb + CB) * 2);
+        // SAFETY: this CPU has AVX-512F/BW/VNNI (`self` exists). Segment g's pixel j's pair k
+        // reads f.buf[g * row + j * stride + 2k..][..2] and the 32 i16 of wt at
+        // g * wstep + (k * coutp + cb) * 2, in range by the asserts (2k + 2 <= len); acc is
+        // PX x 16 i32.
+        unsafe {
+            let z = _mm512_setzero_si512();
+            let mut a = [z; PX];
+            let mut c = [z; PX];
+            for (j, a) in a.iter_mut().enumerate() {
+                *a = _mm512_loadu_si512(acc[j].as_ptr() as *const _);
+            }
+            let st = f.stride / 2;
+            for g in 0..f.segs {
+                let pp = f.buf.as_ptr().add(g * f.row) as *const i32;
+                let wp = wt.as_ptr().add(g * f.wstep + cb * 2);
+                let mut k = 0;
+                while k + 2 <= kp {
+                    let wa = _mm512_loadu_si512(wp.add(k * coutp * 2) as *const _);
+                    let wb = _mm512_loadu_si512(wp.add((k + 1) * coutp * 2) as *const _);
+                    for j in 0..PX {
+                        let x = _mm512_set1_epi32(pp.add(j * st + k).read_unaligned());
+                        let y = _mm512_set1_epi32(pp.add(j * st + k + 1).read_unaligned());
+                        a[j] = _mm512_dpwssd_epi32(a[j], x, wa);
+                        c[j] = _mm512_dpwssd_epi32(c[j], y, wb);
+                    }
+                    k += 2;
+                }
+                if k < kp {
+                    let wa = _mm512_loadu_si512(wp.add(k * coutp * 2) as *const _);
+                    for (j, a) in a.iter_mut().enumerate() {
+                        let x = _mm512_set1_epi32(pp.add(j * st + k).read_unaligned());
+                        *a = _mm512_dpwssd_epi32(*a, x, wa);
+                    }
+                }
+                // The odd kp's last pair swaps the sets for the next segment (the stem's 5
+                // pairs a row): both chains stay the same length.
+                if kp % 2 == 1 {
+                    core::mem::swap(&mut a, &mut c);
+                }
+            }
+            for ((o, a), c) in acc.iter_mut().zip(a).zip(c) {
+                _mm512_storeu_si512(o.as_mut_ptr() as *mut _, _mm512_add_epi32(a, c));
+            }
+        }
+    }
+
+    /// Blocks two or three at a time (`chunk`): per input pair 2 or 3 weight loads and 4
+    /// broadcasts for 8 or 12 `vpdpwssd`, every segment summed in registers, the sums
+    /// stored once into `acc`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn chunk_px(
+        self,
+        f: &Fields<'_>,
+        wt: &[i16],
+        coutp: usize,
+        c0: usize,
+        nc: usize,
+        bias: &[i32; ROW],
+        acc: &mut [[i32; ROW]; PX],
+    ) {
+        let nb = nc.div_ceil(CB);
+        let mut b = 0;
+        while b < nb {
+            // 1 block alone, 2 and 4 as pairs, else threes first (5 = 3 + 2).
+            let take = match nb - b {
+                1 => 1,
+                2 | 4 => 2,
+                _ => 3,
+            };
+            let (cb, o) = (c0 + b * CB, b * CB);
+            match take {
+                1 => chunk::<1>(self, f, wt, coutp, cb, &bias[o..], acc, o),
+                2 => chunk::<2>(self, f, wt, coutp, cb, &bias[o..], acc, o),
+                _ => chunk::<3>(self, f, wt, coutp, cb, &bias[o..], acc, o),
+            }
+            b += take;
+        }
+    }
+}
+
+/// `NB` blocks of channels from `cb` for [`PX`] pixels (see [`Transposed::chunk_px`]):
+/// `acc[j][o..][..NB * CB]` = `bias[..NB * CB]` plus pixel `j`'s sums over `f`'s segments.
+/// One block has 4 accumulator chains, too few for `vpdpwssd`'s latency: its odd pairs go
+/// into a second set.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn chunk<const NB: usize>(
+    _isa: Avx512,
+    f: &Fields<'_>,
+    wt: &[i16],
+    coutp: usize,
+    cb: usize,
+    bias: &[i32],
+    acc: &mut [[i32; ROW]; PX],
+    o: usize,
+) {
+    let kp = f.len / 2;
+    let w = NB * CB;
+    assert!(f.len.is_multiple_of(2) && f.stride.is_multiple_of(2) && f.segs > 0);
+    assert!(cb + w <= coutp && bias.len() >= w && o + w <= ROW);
+    assert!(f.buf.len() >= (f.segs - 1) * f.row + (PX - 1) * f.stride + f.len);
+    assert!(kp == 0 || wt.len() >= (f.segs - 1) * f.wstep + ((kp - 1) * coutp + cb + w) * 2);
+    // SAFETY: `_isa` exists: this CPU has AVX-512F/BW/VNNI. Segment g's pixel j's pair k
+    // reads f.buf[g * row + j * stride + 2k..][..2], and its weights the 2 * NB * CB i16 of
+    // wt at g * wstep + (k * coutp + cb) * 2, both in range by the asserts (2k + 2 <= len);
+    // the bias loads read bias[..w], the stores acc[j][o..o + w].
+    unsafe {
+        let z = _mm512_setzero_si512();
+        let mut a = [[z; NB]; PX];
+        let mut c = [[z; NB]; PX];
+        for aj in a.iter_mut() {
+            for (h, ah) in aj.iter_mut().enumerate() {
+                *ah = _mm512_loadu_si512(bias.as_ptr().add(16 * h) as *const _);
+            }
+        }
+        let st = f.stride / 2;
+        // Macros, not closures: a closure has no target features of its own (`avx2.rs`).
+        macro_rules! step {
+            ($acc:ident, $pp:ident, $wp:ident, $k:expr) => {{
+                let mut wv = [z; NB];
+                for (h, v) in wv.iter_mut().enumerate() {
+                    *v = _mm512_loadu_si512($wp.add($k * coutp * 2 + 32 * h) as *const _);
+                }
+                for (j, aj) in $acc.iter_mut().enumerate() {
+                    let x = _mm512_set1_epi32($pp.add(j * st + $k).read_unaligned());
+                    for (ah, &v) in aj.iter_mut().zip(&wv) {
+                        *ah = _mm512_dpwssd_epi32(*ah, x, v);
+                    }
+                }
+            }};
+        }
+        for g in 0..f.segs {
+            let pp = f.buf.as_ptr().add(g * f.row) as *const i32;
+            let wp = wt.as_ptr().add(g * f.wstep + cb * 2);
+            let mut k = 0;
+            if NB == 1 {
+                while k + 2 <= kp {
+                    step!(a, pp, wp, k);
+                    step!(c, pp, wp, k + 1);
+                    k += 2;
+                }
+            }
+            while k < kp {
+                step!(a, pp, wp, k);
+                k += 1;
+            }
+        }
+        for ((row, aj), cj) in acc.iter_mut().zip(&a).zip(&c) {
+            for (h, (&ah, &ch)) in aj.iter().zip(cj).enumerate() {
+                let v = if NB == 1 {
+                    _mm512_add_epi32(ah, ch)
+                } else {
+                    ah
+                };
+                _mm512_storeu_si512(row[o + 16 * h..].as_mut_ptr() as *mut _, v);
             }
         }
     }

@@ -7,6 +7,7 @@
 //! each block must equal the wrapping scalar sums of [`crate::kernels::reference::conv`].
 
 use super::{Avx2, Isa, Sse2};
+use crate::kernels::requant::BLOCK;
 use core::arch::x86_64::*;
 
 /// Output channels per block (one block's accumulators stay in registers).
@@ -64,6 +65,72 @@ pub(crate) trait Transposed: Isa {
             self.block(&p[j * stride..][..len], wt, coutp, cb, a);
         }
     }
+
+    /// [`Transposed::block_px`] summed over every segment of `f` (`f.stride` even): the
+    /// block of channels from `cb` for [`PX`] pixels, `acc[j]` taking pixel `j`'s fields.
+    /// The default runs `block_px` once per segment.
+    #[inline(always)]
+    fn segs_px(
+        self,
+        f: &Fields<'_>,
+        wt: &[i16],
+        coutp: usize,
+        cb: usize,
+        acc: &mut [[i32; CB]; PX],
+    ) {
+        for g in 0..f.segs {
+            let (src, w) = (&f.buf[g * f.row..], &wt[g * f.wstep..]);
+            self.block_px(src, f.stride, f.len, w, coutp, cb, acc);
+        }
+    }
+
+    /// Every block of channels `[c0, c0 + nc)` (`nc <= BLOCK`, `c0` a multiple of [`CB`])
+    /// for [`PX`] pixels with fields `f` (`f.stride` even): `acc[j][cb - c0..][..CB]` =
+    /// `bias[cb - c0..][..CB]` plus pixel `j`'s sums over the segments (wrapping). Only the
+    /// channels below `nc` are meant; a block's padded ones may hold anything. The default
+    /// sweeps one block at a time ([`Transposed::segs_px`]).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn chunk_px(
+        self,
+        f: &Fields<'_>,
+        wt: &[i16],
+        coutp: usize,
+        c0: usize,
+        nc: usize,
+        bias: &[i32; ROW],
+        acc: &mut [[i32; ROW]; PX],
+    ) {
+        for cb in (c0..c0 + nc).step_by(CB) {
+            // Fixed-size copies (a variable-length one is a `memcpy` call per block).
+            let b: [i32; CB] = bias[cb - c0..][..CB].try_into().unwrap_or([0; CB]);
+            let mut blk = [b; PX];
+            self.segs_px(f, wt, coutp, cb, &mut blk);
+            for (a, b) in acc.iter_mut().zip(&blk) {
+                // `ROW` is BLOCK + CB: a whole block always fits.
+                if let Ok(a) = <&mut [i32; CB]>::try_from(&mut a[cb - c0..][..CB]) {
+                    *a = *b;
+                }
+            }
+        }
+    }
+}
+
+/// A tile's sums of a chunk of channels (`BLOCK` of them), one block of spare columns past
+/// it: the last block is stored whole (its padded channels are never requantized).
+pub const ROW: usize = BLOCK + CB;
+
+/// Where a tile's receptive fields lie: pixel `j`'s field is, for each segment `g < segs`
+/// (a kernel row of the stem's strip; the whole patch of a pointwise layer),
+/// `buf[g * row + j * stride..][..len]` (`len` even), against the weights from `g * wstep`.
+#[derive(Clone, Copy)]
+pub(crate) struct Fields<'a> {
+    pub(crate) buf: &'a [i16],
+    pub(crate) row: usize,
+    pub(crate) segs: usize,
+    pub(crate) stride: usize,
+    pub(crate) len: usize,
+    pub(crate) wstep: usize,
 }
 
 /// Pixels [`Transposed::block_px`] takes together: 4 x 16 channels are 8 AVX2 accumulators,

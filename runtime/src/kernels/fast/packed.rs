@@ -5,7 +5,10 @@
 //! weight load serves every pixel of the group (XNNPACK's and oneDNN's register tile of
 //! pixels x channels); the last `pixels % PX` go one at a time. A windowed layer with short
 //! kernel rows (the stem) reads its fields in place in a strip of widened input rows instead
-//! (`strip.rs`), one kernel row at a time, against its rows padded to whole pairs.
+//! (`strip.rs`), against its rows padded to whole pairs. The instruction set decides how
+//! many blocks a sweep takes ([`Transposed::chunk_px`]: AVX-512 VNNI two or three, their
+//! sums in registers across the whole field; [`Transposed::segs_px`]: the strip's kernel
+//! rows in one sweep).
 //!
 //! The transposed weights come from [`prepare`]: `Policy::new` writes them once into the
 //! arena (`crate::prepared`), so a step never transposes; [`super::Fast::conv`] on the file's
@@ -16,7 +19,7 @@ use super::conv::fill_patch;
 use super::pointwise::is_pointwise;
 use super::rows::load_bias;
 use super::strip;
-use crate::kernels::dot::transposed::{self as tr, Transposed, CB, PX};
+use crate::kernels::dot::transposed::{self as tr, Fields, Transposed, CB, PX, ROW};
 use crate::kernels::requant::{ChannelParams, BLOCK};
 use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
 use core::arch::x86_64::*;
@@ -56,18 +59,6 @@ pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
     tr::transpose(w, s.kh * s.kw * s.cin, s.cout, &mut out[..n]);
 }
 
-/// Where a strip tile's receptive fields lie: pixel `j`'s field is, for each kernel row
-/// `g < segs`, `buf[g * row + j * stride..][..len]`, against the weights from `g * wstep`.
-#[derive(Clone, Copy)]
-struct Fields<'a> {
-    buf: &'a [i16],
-    row: usize,
-    segs: usize,
-    stride: usize,
-    len: usize,
-    wstep: usize,
-}
-
 /// The convolution `s` against `wt` (from [`prepare`] for `s`).
 #[inline(always)]
 pub(super) fn conv<I: Transposed, A: Act, B: Act>(
@@ -81,7 +72,6 @@ pub(super) fn conv<I: Transposed, A: Act, B: Act>(
 ) {
     let field = s.kh * s.kw * s.cin;
     let even = field.div_ceil(2) * 2;
-    let coutp = tr::padded_cout(s.cout);
     assert!(field <= FIELD && entries(s) > 0 && wt.len() >= entries(s));
     assert!(x.len() >= s.in_len() && out.len() >= s.out_len() && q.covers(s.cout));
     // Each pixel's patch at `j * even`; the odd field's last pair is completed by a zero.
@@ -90,9 +80,7 @@ pub(super) fn conv<I: Transposed, A: Act, B: Act>(
         return conv_strip(isa, s, x, wt, q, oq, out, &mut rq);
     }
     let mut p = [0i16; PX * FIELD];
-    // One block of spare columns past BLOCK: the last block's copies are whole ones (its
-    // padded channels, bias 0, are never requantized).
-    let (mut acc, mut bias) = ([[0i32; BLOCK + CB]; PX], [0i32; BLOCK + CB]);
+    let mut sums = Sums::new();
     let px = s.ho * s.wo;
     // A stride-1 pointwise layer on int16 activations with zero point 0 (every int16 tensor)
     // reads its patches in place: pixel i's inputs are x[i * cin..][..cin].
@@ -119,34 +107,26 @@ pub(super) fn conv<I: Transposed, A: Act, B: Act>(
                 (&p, even)
             }
         };
-        // Channels in chunks of up to BLOCK (all of the paper's layers in one): every block
-        // of the chunk summed, then each pixel's chunk requantized in one call.
-        for c0 in (0..s.cout).step_by(BLOCK) {
-            let nc = (s.cout - c0).min(BLOCK);
-            load_bias(q, c0, &mut bias[..nc]);
-            for cb in (c0..c0 + nc).step_by(CB) {
-                // Fixed-size copies (a variable-length one is a `memcpy` call per block).
-                let b: [i32; CB] = bias[cb - c0..][..CB].try_into().unwrap_or([0; CB]);
-                let mut blk = [b; PX];
-                if n == PX {
-                    isa.block_px(src, stride, even, wt, coutp, cb, &mut blk);
-                } else {
-                    for (j, a) in blk.iter_mut().enumerate().take(n) {
-                        isa.block(&src[j * stride..][..even], wt, coutp, cb, a);
-                    }
-                }
-                for (a, b) in acc.iter_mut().zip(&blk).take(n) {
-                    // `acc` has BLOCK + CB columns: a whole block always fits.
-                    if let Ok(a) = <&mut [i32; CB]>::try_from(&mut a[cb - c0..][..CB]) {
-                        *a = *b;
-                    }
-                }
-            }
-            for (j, a) in acc.iter().enumerate().take(n) {
-                let o = &mut out[(i + j) * s.cout + c0..][..nc];
-                rq.apply(isa, q, c0, s.cout, &a[..nc], oq, o);
-            }
-        }
+        let f = Fields {
+            buf: src,
+            row: 0,
+            segs: 1,
+            stride,
+            len: even,
+            wstep: 0,
+        };
+        tile(
+            isa,
+            &f,
+            n,
+            wt,
+            q,
+            oq,
+            &mut rq,
+            &mut sums,
+            s.cout,
+            &mut out[i * s.cout..],
+        );
         i += n;
     }
 }
@@ -180,33 +160,35 @@ fn conv_strip<I: Transposed, A: Act, B: Act>(
                 wstep: (sp / 2) * tr::padded_cout(s.cout) * 2,
             };
             let o = &mut out[(oy * s.wo + ox) * s.cout..][..n * s.cout];
-            tile(isa, &f, n, wt, q, oq, rq, &mut sums, s.cout, o);
+            tile_strip(isa, &f, n, wt, q, oq, rq, &mut sums, s.cout, o);
             ox += n;
         }
     }
 }
 
-/// A strip tile's sums and its channels' biases, zeroed once per call (5 KiB: per tile it
-/// cost a third of the stem). One block of spare columns past BLOCK:
-/// the last block's copies are whole ones (its padded channels, bias 0, are never
-/// requantized).
+/// A tile's sums and its channels' biases, zeroed once per call (5 KiB: per tile it cost a
+/// third of the stem); [`tile`] loads the biases once per chunk of channels (once per call
+/// for every layer of the paper's) rather than per tile.
 struct Sums {
-    acc: [[i32; BLOCK + CB]; PX],
-    bias: [i32; BLOCK + CB],
+    acc: [[i32; ROW]; PX],
+    bias: [i32; ROW],
+    /// The first channel of the chunk `bias` holds (`usize::MAX`: none yet).
+    bias_c0: usize,
 }
 
 impl Sums {
     #[inline(always)]
     fn new() -> Sums {
         Sums {
-            acc: [[0; BLOCK + CB]; PX],
-            bias: [0; BLOCK + CB],
+            acc: [[0; ROW]; PX],
+            bias: [0; ROW],
+            bias_c0: usize::MAX,
         }
     }
 }
 
-/// `n <= PX` output pixels (fields `f`, outputs `out`, `n * cout` long): every block of 16
-/// channels summed over the fields from the biases, then each pixel requantized.
+/// `n <= PX` output pixels of [`conv`] (patches `f`, one segment; outputs `out`, `n * cout`
+/// long): every block of 16 channels summed from the biases, then each pixel requantized.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn tile<I: Transposed, B: Act>(
@@ -222,7 +204,64 @@ fn tile<I: Transposed, B: Act>(
     out: &mut [B],
 ) {
     let coutp = tr::padded_cout(cout);
-    let Sums { acc, bias } = sums;
+    let Sums { acc, bias, bias_c0 } = sums;
+    // Channels in chunks of up to BLOCK (all of the paper's layers in one): every block of
+    // the chunk summed, then each pixel's chunk requantized in one call.
+    for c0 in (0..cout).step_by(BLOCK) {
+        let nc = (cout - c0).min(BLOCK);
+        if *bias_c0 != c0 {
+            load_bias(q, c0, &mut bias[..nc]);
+            *bias_c0 = c0;
+        }
+        // `chunk_px` takes pixels a whole number of pairs apart (patches are: `cin` even
+        // when read in place, `even` apart when built); a last short group goes pixel by
+        // pixel.
+        if n == PX && f.stride.is_multiple_of(2) {
+            isa.chunk_px(f, wt, coutp, c0, nc, bias, acc);
+        } else {
+            for cb in (c0..c0 + nc).step_by(CB) {
+                // Fixed-size copies (a variable-length one is a `memcpy` call per block).
+                let b: [i32; CB] = bias[cb - c0..][..CB].try_into().unwrap_or([0; CB]);
+                for (j, a) in acc.iter_mut().enumerate().take(n) {
+                    let mut blk = b;
+                    for g in 0..f.segs {
+                        let (src, w) = (&f.buf[g * f.row + j * f.stride..], &wt[g * f.wstep..]);
+                        isa.block(&src[..f.len], w, coutp, cb, &mut blk);
+                    }
+                    // `acc` has BLOCK + CB columns: a whole block always fits.
+                    if let Ok(a) = <&mut [i32; CB]>::try_from(&mut a[cb - c0..][..CB]) {
+                        *a = blk;
+                    }
+                }
+            }
+        }
+        for (j, a) in acc.iter().enumerate().take(n) {
+            let o = &mut out[j * cout + c0..][..nc];
+            rq.apply(isa, q, c0, cout, &a[..nc], oq, o);
+        }
+    }
+}
+
+/// `n <= PX` output pixels of [`conv_strip`] (fields `f`, a segment per kernel row; outputs
+/// `out`, `n * cout` long): every block of 16 channels summed over the rows from the
+/// biases, then each pixel requantized. (Kept apart from [`tile`]: the stem measured slower
+/// through it and `chunk_px`, its sums in registers or not.)
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn tile_strip<I: Transposed, B: Act>(
+    isa: I,
+    f: &Fields<'_>,
+    n: usize,
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    rq: &mut ChannelParams,
+    sums: &mut Sums,
+    cout: usize,
+    out: &mut [B],
+) {
+    let coutp = tr::padded_cout(cout);
+    let Sums { acc, bias, .. } = sums;
     // Channels in chunks of up to BLOCK (all of the paper's layers in one): every block of
     // the chunk summed, then each pixel's chunk requantized in one call.
     for c0 in (0..cout).step_by(BLOCK) {
@@ -232,13 +271,13 @@ fn tile<I: Transposed, B: Act>(
             // Fixed-size copies (a variable-length one is a `memcpy` call per block).
             let b: [i32; CB] = bias[cb - c0..][..CB].try_into().unwrap_or([0; CB]);
             let mut blk = [b; PX];
-            for g in 0..f.segs {
-                let (src, w) = (&f.buf[g * f.row..], &wt[g * f.wstep..]);
-                // `block_px` takes pixels a whole number of pairs apart (the stem's are 6
-                // values apart); an odd stride (3 channels at stride 1) goes pixel by pixel.
-                if n == PX && f.stride.is_multiple_of(2) {
-                    isa.block_px(src, f.stride, f.len, w, coutp, cb, &mut blk);
-                } else {
+            // `segs_px` takes pixels a whole number of pairs apart (the stem's are 6 values
+            // apart); an odd stride (3 channels at stride 1) goes pixel by pixel.
+            if n == PX && f.stride.is_multiple_of(2) {
+                isa.segs_px(f, wt, coutp, cb, &mut blk);
+            } else {
+                for g in 0..f.segs {
+                    let (src, w) = (&f.buf[g * f.row..], &wt[g * f.wstep..]);
                     for (j, a) in blk.iter_mut().enumerate().take(n) {
                         isa.block(&src[j * f.stride..][..f.len], w, coutp, cb, a);
                     }
