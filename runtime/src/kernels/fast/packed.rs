@@ -235,10 +235,7 @@ fn tile<I: Transposed, B: Act>(
                 }
             }
         }
-        for (j, a) in acc.iter().enumerate().take(n) {
-            let o = &mut out[j * cout + c0..][..nc];
-            rq.apply(isa, q, c0, cout, &a[..nc], oq, o);
-        }
+        rq.apply_px(isa, q, c0, cout, nc, &acc[..n], oq, &mut out[c0..], cout);
     }
 }
 
@@ -290,10 +287,7 @@ fn tile_strip<I: Transposed, B: Act>(
                 }
             }
         }
-        for (j, a) in acc.iter().enumerate().take(n) {
-            let o = &mut out[j * cout + c0..][..nc];
-            rq.apply(isa, q, c0, cout, &a[..nc], oq, o);
-        }
+        rq.apply_px(isa, q, c0, cout, nc, &acc[..n], oq, &mut out[c0..], cout);
     }
 }
 

@@ -297,4 +297,49 @@ impl ChannelParams {
             }
         }
     }
+
+    /// x86_64: [`ChannelParams::apply`] for several pixels' sums of the same `n` channels
+    /// from `c0`: pixel `j`'s `acc[j][..n]` into `out[j * stride..][..n]`, the block checked
+    /// and its parameters sliced once for all of them (per pixel, that bookkeeping cost
+    /// about as much as a 16-channel requantization). The x86 paths have no DSP
+    /// requantization, so the lean and general formulas alone.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn apply_px<I: Isa, B: Act, const R: usize>(
+        &mut self,
+        isa: I,
+        q: &ChannelQuant<'_>,
+        c0: usize,
+        total: usize,
+        n: usize,
+        acc: &[[i32; R]],
+        oq: &OutQuant,
+        out: &mut [B],
+        stride: usize,
+    ) {
+        self.ensure(q, c0, n, total);
+        let (k, len) = (c0 - self.base, self.len);
+        let (m, mask) = (written(&self.m, len, k, n), written(&self.mask, len, k, n));
+        let (left, right) = (
+            written(&self.left, len, k, n),
+            written(&self.right, len, k, n),
+        );
+        let rmul = written(&self.rmul, len, k, n);
+        for (j, a) in acc.iter().enumerate() {
+            let (a, o) = (&a[..n], &mut out[j * stride..][..n]);
+            if self.lean {
+                let done = isa.requant_lean_groups(a, m, left, right, rmul, mask, oq, o);
+                for i in done..n {
+                    let (l, r) = (left[i] as u32, right[i] as u32);
+                    o[i] = B::put(requant_lean(a[i], m[i], l, r, mask[i], oq));
+                }
+            } else {
+                for i in 0..n {
+                    let s = left[i] - right[i];
+                    o[i] = B::put(requant(a[i], m[i], s, oq.out_zp, oq.min, oq.max));
+                }
+            }
+        }
+    }
 }
