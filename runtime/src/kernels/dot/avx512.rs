@@ -193,58 +193,6 @@ impl Transposed for Avx512 {
         }
     }
 
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn block_px(
-        self,
-        p: &[i16],
-        stride: usize,
-        len: usize,
-        wt: &[i16],
-        coutp: usize,
-        cb: usize,
-        acc: &mut [[i32; CB]; PX],
-    ) {
-        let kp = super::transposed::pairs_in_range(&p[(PX - 1) * stride..][..len], wt, coutp, cb);
-        assert!(len.is_multiple_of(2) && stride.is_multiple_of(2));
-        // SAFETY: AVX-512F/BW/VNNI (`self` exists). Pixel j's pair k reads
-        // p[j * stride + 2k..][..2], inside `p` by the slice above; the weights as in
-        // `block`; acc is PX x 16 i32.
-        unsafe {
-            let pp = p.as_ptr() as *const i32;
-            let st = stride / 2;
-            let wp = wt.as_ptr().add(cb * 2);
-            let z = _mm512_setzero_si512();
-            let mut a = [z; PX];
-            let mut b = [z; PX];
-            for (j, a) in a.iter_mut().enumerate() {
-                *a = _mm512_loadu_si512(acc[j].as_ptr() as *const _);
-            }
-            let mut k = 0;
-            while k + 2 <= kp {
-                let wa = _mm512_loadu_si512(wp.add(k * coutp * 2) as *const _);
-                let wb = _mm512_loadu_si512(wp.add((k + 1) * coutp * 2) as *const _);
-                for j in 0..PX {
-                    let x = _mm512_set1_epi32(pp.add(j * st + k).read_unaligned());
-                    let y = _mm512_set1_epi32(pp.add(j * st + k + 1).read_unaligned());
-                    a[j] = _mm512_dpwssd_epi32(a[j], x, wa);
-                    b[j] = _mm512_dpwssd_epi32(b[j], y, wb);
-                }
-                k += 2;
-            }
-            if k < kp {
-                let wa = _mm512_loadu_si512(wp.add(k * coutp * 2) as *const _);
-                for (j, a) in a.iter_mut().enumerate() {
-                    let x = _mm512_set1_epi32(pp.add(j * st + k).read_unaligned());
-                    *a = _mm512_dpwssd_epi32(*a, x, wa);
-                }
-            }
-            for ((o, a), b) in acc.iter_mut().zip(a).zip(b) {
-                _mm512_storeu_si512(o.as_mut_ptr() as *mut _, _mm512_add_epi32(a, b));
-            }
-        }
-    }
-
     /// Every segment swept with the sums in registers (stored once, not once per segment).
     #[inline(always)]
     fn segs_px(
