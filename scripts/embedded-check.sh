@@ -17,7 +17,8 @@
 # per instruction; the rest of a step (input quantisation, masks, argmax) is "outside ops".
 # The paper policies run over 100 seeded random inputs and the adversarial ones (all-0 and
 # all-255 frames, NaN/inf scalars, both steering extremes), and the check fails unless every
-# step after the first costs the same (see same_cost below); the first is reported apart.
+# step after the first costs the same (see same_cost below); the first is reported apart; and
+# each paper policy's worst step is reported against its instruction budget (see target).
 #
 # Where the target or QEMU cannot be installed it says so LOUDLY and exits 0.
 set -euo pipefail
@@ -150,6 +151,17 @@ same_cost() {
     }' "$LAST_DEV"
 }
 
+# target NAME LIMIT: the last check's worst step against the project's instruction budget
+# for the paper file (8 M with int16 activations, 7 M with int8): a report, not a failure.
+target() {
+  awk -v name="$1" -v lim="$2" '
+    /^# step [0-9]+ instructions / { if ($5 > hi) hi = $5 }
+    END {
+      verdict = hi <= lim ? "met" : sprintf("NOT met, %d over", hi - lim)
+      printf "target (%s): at most %d instructions a step: %s (worst step %d)\n", name, lim, verdict, hi
+    }' "$LAST_DEV"
+}
+
 POLICY=${REINS_POLICY_FILE:-}
 if [ -z "$POLICY" ]; then
   POLICY=$ROOT/fixtures/golden/tiny-rel-0.5.rpol
@@ -166,7 +178,9 @@ if [ "${EMBEDDED_PAPER:-1}" = 1 ]; then
   "$HOST_BIN" --inputs "$WORK/cost-inputs.bin" 100 7
   check paper-int8 "$ROOT/fixtures/embedded/paper-rel-0.5-int8.rpol" "$WORK/cost-inputs.bin"
   same_cost paper-int8
+  target paper-int8 7000000
   check paper-int16 "$ROOT/fixtures/embedded/paper-rel-0.5.rpol" "$WORK/cost-inputs.bin"
   same_cost paper-int16
+  target paper-int16 8000000
 fi
 echo "== embedded check passed"
