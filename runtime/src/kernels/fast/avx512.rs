@@ -1,11 +1,11 @@
 //! The AVX-512 VNNI entries of the fast kernels: the dense ones (convolutions, fully
 //! connected) monomorphised for [`Avx512`] inside functions compiled with AVX-512F/BW/VNNI
 //! (and AVX2) enabled, into which the `vpdpwssd` inner products (`dot/avx512.rs`) are
-//! `#[inline(always)]`, and the prepared depthwise one (AVX2's tap pairs, AVX-512's
-//! requantization). The other kernels of the path are AVX2's entries (`avx2.rs`), called
-//! with the [`Avx512`]'s [`crate::kernels::dot::Avx2`]. Called only from [`super::Fast`],
-//! which holds an [`Avx512`] only where the CPU has those; each gives the reference's bits
-//! (`tests/kernels_match.rs` on every CPU that has them).
+//! `#[inline(always)]`, and the prepared depthwise one (AVX2's tap pairs, two taps of 16
+//! channels per `vpdpwssd`, `depthwise_avx512.rs`). The other kernels of the path are
+//! AVX2's entries (`avx2.rs`), called with the [`Avx512`]'s [`crate::kernels::dot::Avx2`].
+//! Called only from [`super::Fast`], which holds an [`Avx512`] only where the CPU has those;
+//! each gives the reference's bits (`tests/kernels_match.rs` on every CPU that has them).
 
 use super::{Act, Avx512, ChannelQuant, ConvShape, OutQuant};
 
@@ -85,6 +85,6 @@ pub(super) unsafe fn depthwise_packed<A: Act, B: Act>(
     oq: &OutQuant,
     out: &mut [B],
 ) {
-    // SAFETY: AVX2 and AVX-512F/BW by this function's contract, and this is such an entry.
-    unsafe { super::depthwise_x86::depthwise(i, s, x, wt, q, oq, out) }
+    // SAFETY: AVX-512F/BW/VNNI by this function's contract, and this is such an entry.
+    unsafe { super::depthwise_avx512::depthwise(i, s, x, wt, q, oq, out) }
 }

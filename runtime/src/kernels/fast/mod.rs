@@ -10,9 +10,10 @@
 //! One file per op: `conv.rs` (dense convolutions: the windowed KxK ones, the stem and
 //! Conv1d among them, and the choice of strategy), `packed.rs` (x86_64: dense convolutions
 //! against weights prepared in channels-in-lanes order; `strip.rs`, its stem by input
-//! rows), `depthwise_x86.rs` (AVX2 against
-//! taps prepared in pairs), `pointwise.rs`, `depthwise.rs`, `fc.rs`,
-//! `add.rs` (the table lookups are the reference's own code, compiled per path); `rows.rs` holds what they share (the scratch, the row sweeps). This file holds
+//! rows), `depthwise_x86.rs` (AVX2 against taps prepared in pairs; `depthwise_avx512.rs`,
+//! two taps of 16 channels per `vpdpwssd`), `pointwise.rs`, `depthwise.rs`, `fc.rs`,
+//! `add.rs`, `lut.rs` (the int16 table lookup by word loads; `lut_x86.rs`, by gathers);
+//! `rows.rs` holds what they share (the scratch, the row sweeps). This file holds
 //! [`Fast`], the kernels bound to one [`KernelPath`], and the dispatch to each path.
 //!
 //! Each kernel body is generic over the path's instruction set (`dot::Isa`) and
@@ -29,6 +30,8 @@ mod avx2;
 mod avx512;
 mod conv;
 mod depthwise;
+#[cfg(target_arch = "x86_64")]
+mod depthwise_avx512;
 #[cfg(target_arch = "x86_64")]
 mod depthwise_x86;
 mod fc;
@@ -240,7 +243,8 @@ impl Fast {
     }
 
     /// [`Fast::depthwise`] with the weights also prepared by [`prepare`] (`wt`): AVX2 runs
-    /// the tap-pair kernel on them (`depthwise_x86.rs`), the other paths (and a `wt` too
+    /// the tap-pair kernel on them (`depthwise_x86.rs`), AVX-512 VNNI its own
+    /// (`depthwise_avx512.rs`), the other paths (and a `wt` too
     /// short for `s`) the file's weights `w`. Same bits.
     #[allow(clippy::too_many_arguments)]
     pub fn depthwise_prepared<A: Act, B: Act>(
