@@ -19,7 +19,11 @@ mod arm_dw;
 // The four-row dot product, beside this file too.
 #[path = "arm_dot4.rs"]
 mod arm_dot4;
+// The depthwise convolution by tap pairs.
+#[path = "arm_dw_pairs.rs"]
+mod arm_dw_pairs;
 use crate::kernels::Act;
+pub(crate) use arm_dw_pairs::depthwise as dw_pairs;
 use core::arch::asm;
 
 pub const LANES: usize = 4;
@@ -58,6 +62,31 @@ impl Isa for ArmDsp {
     #[inline(always)]
     fn dot2x2_pair(self, buf: &[i16], n: usize, w0: &[i8], w1: &[i8], bias: [i32; 2]) -> [i32; 4] {
         super::arm_pair::dot2x2_pair(buf, n, w0, w1, bias)
+    }
+    #[inline(always)]
+    fn copy_words(self, dst: &mut [i8], src: &[i8], words: usize) {
+        let (dst, src) = (&mut dst[..4 * words], &src[..4 * words]);
+        if words == 0 {
+            return;
+        }
+        // SAFETY: `words >= 1` iterations, each reading one word at `s` and writing one at
+        // `d` and advancing both by 4: `4 words` bytes of each, the lengths sliced above.
+        // Unaligned `LDR`/`STR` are allowed on the Cortex-M4. The count's subtraction writes
+        // the flags: no `preserves_flags`.
+        unsafe {
+            asm!(
+                "2:",
+                "ldr {t}, [{s}], #4",
+                "str {t}, [{d}], #4",
+                "subs {n}, {n}, #1",
+                "bne 2b",
+                s = inout(reg) src.as_ptr() => _,
+                d = inout(reg) dst.as_mut_ptr() => _,
+                n = inout(reg) words => _,
+                t = out(reg) _,
+                options(nostack)
+            );
+        }
     }
     #[inline(always)]
     fn dw_block<A: Act>(

@@ -39,7 +39,7 @@ mod sse2;
 pub(crate) mod transposed;
 
 #[cfg(reins_arm_dsp)]
-pub(crate) use arm_dsp::ArmDsp;
+pub(crate) use arm_dsp::{dw_pairs, ArmDsp};
 #[cfg(target_arch = "x86_64")]
 pub(crate) use avx2::Avx2;
 #[cfg(target_arch = "x86_64")]
@@ -206,6 +206,14 @@ pub(crate) trait Isa: Copy {
             buf[2 * i] = a[i].widen1(zp);
             buf[2 * i + 1] = b[i].widen1(zp);
         }
+    }
+
+    /// Copies the first `4 words` bytes of `src` to `dst` (both at least that long): a
+    /// patch's few-byte rows, where the Cortex-M4's `memcpy` call (which the compiler makes
+    /// of any copy loop) costs more than the copy.
+    #[inline(always)]
+    fn copy_words(self, dst: &mut [i8], src: &[i8], words: usize) {
+        dst[..4 * words].copy_from_slice(&src[..4 * words]);
     }
 
     /// Two rows against the two vectors [`Isa::widen_pair`] laid out in `buf` (`n` each):

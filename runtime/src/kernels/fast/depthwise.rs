@@ -122,6 +122,11 @@ fn fused<I: Isa, A: Act, B: Act>(
     out: &mut [B],
     rq: &mut ChannelParams,
 ) {
+    // Tap pairs where the shape allows (every depthwise layer of the paper's network).
+    #[cfg(reins_arm_dsp)]
+    if crate::kernels::dot::dw_pairs(s, x, w, q, oq, out, rq) {
+        return;
+    }
     let c = s.cout;
     let mut acc = [0i32; DW];
     for oy in 0..s.ho {
