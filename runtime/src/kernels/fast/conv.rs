@@ -99,13 +99,64 @@ pub(super) fn conv<I: Isa, A: Act, B: Act>(
     // Pairs of consecutive pixels in raster order (across rows too: a Conv1d's output is
     // one column), the odd last one left to the loops below.
     let mut done = 0;
+    // A window as wide as the input without padding columns (a Conv1d's `k x 1` over its
+    // one column) makes each pixel's field one run of the input: pairs whose windows are
+    // inside it vertically widen straight from it, with no patch, which lets fields longer
+    // than the patches' room (the temporal Conv1d's 1,024) take the pair kernel.
+    let direct =
+        I::FUSED && s.kw == s.w && s.pad_w == 0 && field.is_multiple_of(4) && 2 * field <= PATCH;
+    let inside = |i: usize| s.taps_y(i / s.wo) == (0, s.kh);
+    while direct && done + 2 <= s.ho * s.wo && inside(done) && inside(done + 1) {
+        let at = |i: usize| ((i / s.wo) * s.stride - s.pad_h) * s.w * s.cin;
+        let (a, b) = (&x[at(done)..][..field], &x[at(done + 1)..][..field]);
+        isa.widen_pair(a, b, oq.in_zp, &mut sc.p[..2 * field]);
+        let o = &mut out[done * s.cout..][..2 * s.cout];
+        let (oa, ob) = o.split_at_mut(s.cout);
+        let m = Matrix {
+            w,
+            q,
+            n: field,
+            cout: s.cout,
+        };
+        fused_pair(isa, &mut sc, m, oq, &mut rq, oa, ob);
+        done += 2;
+    }
+    // Int8 inputs (the stem's frame) are gathered as raw bytes, the padding as the zero
+    // point's byte, and widened once by `widen_pair`'s word loop: widening each kernel row
+    // into an int16 patch first and repacking that cost the Cortex-M4's stem about 1,100
+    // instructions a pixel pair, the byte gather about 100.
+    let x8 = A::as_i8(x).filter(|_| fused && np + 4 <= FUSED_FIELD);
+    // The pixel `done` is, in raster order (kept as counters: a division per pixel
+    // measured in the stem's cost).
+    let (mut oy, mut ox) = (0, 0);
     while fused && done + 2 <= s.ho * s.wo {
         let (buf, rest) = sc.p.split_at_mut(2 * FUSED_FIELD);
-        let (ta, tb) = rest.split_at_mut(FUSED_FIELD);
         let (i, j) = (done, done + 1);
-        fill_patch(s, x, oq.in_zp, i / s.wo, i % s.wo, &mut ta[..field]);
-        fill_patch(s, x, oq.in_zp, j / s.wo, j % s.wo, &mut tb[..field]);
-        isa.widen_pair(&ta[..np], &tb[..np], 0, &mut buf[..2 * np]);
+        if let Some(x8) = x8 {
+            let (ta, tb) = sc.row.split_at_mut(FUSED_FIELD);
+            let zb = oq.in_zp as i8;
+            let (oyb, oxb) = if ox + 1 < s.wo {
+                (oy, ox + 1)
+            } else {
+                (oy + 1, 0)
+            };
+            for (t, (py, pxl)) in [(&mut *ta, (oy, ox)), (&mut *tb, (oyb, oxb))] {
+                if !fill_inside_i8(isa, s, x8, zb, py, pxl, t) {
+                    fill_patch_i8(s, x8, zb, py, pxl, &mut t[..np]);
+                }
+            }
+            (oy, ox) = if oxb + 1 < s.wo {
+                (oyb, oxb + 1)
+            } else {
+                (oyb + 1, 0)
+            };
+            isa.widen_pair(&ta[..np], &tb[..np], oq.in_zp, &mut buf[..2 * np]);
+        } else {
+            let (ta, tb) = rest.split_at_mut(FUSED_FIELD);
+            fill_patch(s, x, oq.in_zp, i / s.wo, i % s.wo, &mut ta[..field]);
+            fill_patch(s, x, oq.in_zp, j / s.wo, j % s.wo, &mut tb[..field]);
+            isa.widen_pair(&ta[..np], &tb[..np], 0, &mut buf[..2 * np]);
+        }
         let o = &mut out[i * s.cout..][..2 * s.cout];
         let (oa, ob) = o.split_at_mut(s.cout);
         let m = Matrix {
@@ -116,6 +167,11 @@ pub(super) fn conv<I: Isa, A: Act, B: Act>(
         };
         fused_pair(isa, &mut sc, m, oq, &mut rq, oa, ob);
         done += 2;
+    }
+    if x8.is_some() {
+        // The byte patches left zero points in `row`, whose padding the single pixels'
+        // zero-extended weight row below relies on being 0.
+        sc.row[field..padded].fill(0);
     }
     let (oy0, ox0) = match s.wo {
         0 => (s.ho, 0),
@@ -204,6 +260,65 @@ pub(super) fn conv_x86<I: Transposed, A: Act, B: Act>(
         return super::packed::conv(isa, s, x, &wt[..n], q, oq, out);
     }
     conv(isa, s, x, w, q, oq, out)
+}
+
+/// [`fill_patch`] for int8 activations, unwidened: the field of output pixel `(oy, ox)` as
+/// the input's bytes, each place outside the input (and `patch[field..]`, the rounding to
+/// whole groups) the zero point's byte `zp`, which widens to the 0 that `fill_patch` writes.
+#[inline(always)]
+fn fill_patch_i8(s: &ConvShape, x: &[i8], zp: i8, oy: usize, ox: usize, patch: &mut [i8]) {
+    let row_span = s.kw * s.cin;
+    let (y0, y1) = s.taps_y(oy);
+    let (x0, x1) = s.taps_x(ox);
+    let (rows, tail) = patch.split_at_mut(s.kh * row_span);
+    tail.fill(zp);
+    for (ky, dst) in rows.chunks_exact_mut(row_span).enumerate() {
+        if !(y0..y1).contains(&ky) {
+            dst.fill(zp);
+            continue;
+        }
+        // In range: taps_y/taps_x keep iy, ix inside the input.
+        let iy = oy * s.stride + ky - s.pad_h;
+        if x0 > 0 || x1 < s.kw {
+            dst.fill(zp);
+        }
+        if x1 > x0 {
+            let ix = ox * s.stride + x0 - s.pad_w;
+            let run = (x1 - x0) * s.cin;
+            dst[x0 * s.cin..][..run].copy_from_slice(&x[(iy * s.w + ix) * s.cin..][..run]);
+        }
+    }
+}
+
+/// [`fill_patch_i8`] for a pixel whose window lies inside the input (most of them): its
+/// `kh` rows copied by whole words ([`Isa::copy_words`]), each row's overrun overwritten by
+/// the next row and the last one's by the zero points put at `[field, field + 4)`, which
+/// `patch` must hold. Returns false, having written nothing, for a window not inside the
+/// input or one whose last word would read past `x`.
+#[inline(always)]
+fn fill_inside_i8<I: Isa>(
+    isa: I,
+    s: &ConvShape,
+    x: &[i8],
+    zp: i8,
+    oy: usize,
+    ox: usize,
+    patch: &mut [i8],
+) -> bool {
+    if s.taps_y(oy) != (0, s.kh) || s.taps_x(ox) != (0, s.kw) {
+        return false;
+    }
+    let (span, in_row) = (s.kw * s.cin, s.w * s.cin);
+    let (field, words) = (s.kh * span, span.div_ceil(4));
+    let at = ((oy * s.stride - s.pad_h) * s.w + ox * s.stride - s.pad_w) * s.cin;
+    let Some(src) = x.get(at..at + (s.kh - 1) * in_row + 4 * words) else {
+        return false;
+    };
+    for ky in 0..s.kh {
+        isa.copy_words(&mut patch[ky * span..], &src[ky * in_row..], words);
+    }
+    patch[field..field + 4].copy_from_slice(&[zp; 4]);
+    true
 }
 
 /// Writes the receptive field of output pixel `(oy, ox)` into `patch` (`kh * kw * cin`
