@@ -1,11 +1,12 @@
 //! Cortex-M4 requantization of a run of channels: [`super::requant_dsp`] in a loop written
 //! out, because the compiler's (unrolled by four) spills to the stack at about 27
 //! instructions an output, and inlined into a kernel it competes with the kernel's own
-//! registers. Here, in groups of four channels (`run`): 9 to 11¼ instructions an output,
-//! the clamp of the four in one go on packed lanes; one at a time (the rest of a block, and
-//! int16 with a zero point): 18 with a clamp, 12 when the clamp is the output type's whole
-//! range (`SSAT`). Each output must equal `requant_dsp`'s (the embedded
-//! check's kernel self-test compares them with the reference on the device).
+//! registers. Here, in groups of four channels (`run`): 8 to 10¼ instructions an output,
+//! the clamp of the four in one go on packed lanes; one at a time (the rest of a block): 17
+//! with a clamp, 11 when the clamp is the output type's whole range (`SSAT`). The output's
+//! zero point is folded into the constants `ChannelParams` decodes (`khi`), so no output
+//! adds it. Each output must equal `requant_dsp`'s (the embedded check's kernel self-test
+//! compares them with the reference on the device).
 
 use crate::kernels::{Act, OutQuant};
 use core::arch::asm;
@@ -15,8 +16,8 @@ use core::arch::asm;
 /// - `lo = (acc & 2^31) | 2^30`, `hi = khi + (acc >> 31)`: the 64-bit nudge;
 /// - `SMLAL` adds `acc * m`; the high word shifted right by `sh` (1..=30 in a block that
 ///   takes `requant_dsp`: right shifts 2..=31);
-/// - plus the zero point: a plain add, exact since `|hi >> sh| <= 2^30` and the zero point
-///   lies within int16.
+/// - the zero point is in `khi` already (`zp 2^sh`, folded by `ChannelParams`), so the
+///   shifted high word is the code before the clamp.
 macro_rules! body {
     () => {
         concat!(
@@ -27,14 +28,13 @@ macro_rules! body {
             "orr {v}, {v}, #0x40000000\n",
             "smlal {v}, r2, {a}, r1\n",
             "asr {v}, r2, r3\n",
-            "add {v}, {v}, {zp}\n",
         )
     };
 }
 
 /// The loop over `n` outputs with the clamp `$clamp` and the store `$store`.
 macro_rules! run_loop {
-    ($clamp:expr, $store:expr, $acc:expr, $dk:expr, $out:expr, $n:expr, $zp:expr, $min:expr, $max:expr) => {
+    ($clamp:expr, $store:expr, $acc:expr, $dk:expr, $out:expr, $n:expr, $min:expr, $max:expr) => {
         // SAFETY: each iteration reads one i32 of `acc` (at `pa`), the three i32 of one
         // channel of `dk` (at `pk`, 12 bytes, word-aligned as `[i32; 3]` is) and writes one
         // output element (at `po`); it runs `n` times (`n >= 1`, checked by the caller), and
@@ -53,7 +53,6 @@ macro_rules! run_loop {
                 pk = inout(reg) $dk => _,
                 po = inout(reg) $out => _,
                 n = inout(reg) $n => _,
-                zp = in(reg) $zp,
                 min = in(reg) $min,
                 max = in(reg) $max,
                 a = out(reg) _,
@@ -106,17 +105,14 @@ macro_rules! half {
     };
 }
 
-/// Int8 group: the zero point added, saturated to int8 (`SSAT`) and the byte put into r0 at
-/// bit `$at` (`BFI`; the first one is r0 itself).
+/// Int8 group: saturated to int8 (`SSAT`; the zero point is folded into `khi`) and the
+/// byte put into r0 at bit `$at` (`BFI`; the first one is r0 itself).
 macro_rules! put8 {
     ($v:literal, 0) => {
-        concat!("add ", $v, ", ", $v, ", {zp}\n", "ssat ", $v, ", #8, ", $v, "\n")
+        concat!("ssat ", $v, ", #8, ", $v, "\n")
     };
     ($v:literal, $at:literal) => {
-        concat!(
-            "add ", $v, ", ", $v, ", {zp}\n", "ssat ", $v, ", #8, ", $v, "\n", "bfi r0, ", $v,
-            ", #", $at, ", #8\n",
-        )
+        concat!("ssat ", $v, ", #8, ", $v, "\n", "bfi r0, ", $v, ", #", $at, ", #8\n",)
     };
 }
 
@@ -125,7 +121,7 @@ macro_rules! put8 {
 /// once, with the byte-replicated `min` and `max` that the block pushed and `LDM` reads back
 /// from the stack into r1, r2) and one `STR`.
 macro_rules! quad8_loop {
-    ($post:expr, $acc:expr, $dk:expr, $out:expr, $n:expr, $zp:expr, $k:expr) => {
+    ($post:expr, $acc:expr, $dk:expr, $out:expr, $n:expr, $k:expr) => {
         // SAFETY: each iteration reads four i32 of `acc` (at `pa`, word-aligned as `[i32]`
         // is, which `LDM` needs), the twelve i32 of four channels of `dk` (at `pk`,
         // word-aligned as `[i32; 3]` is) and writes four output bytes (at `po`; unaligned
@@ -157,7 +153,6 @@ macro_rules! quad8_loop {
                 pk = inout(reg) $dk => _,
                 po = inout(reg) $out => _,
                 n = inout(reg) $n => _,
-                zp = in(reg) $zp,
                 t = out(reg) _,
                 inout("r1") $k[0] => _,
                 inout("r2") $k[1] => _,
@@ -196,7 +191,7 @@ macro_rules! pack16 {
     };
 }
 
-/// The loop over `n` groups of four int16 outputs (zero point 0): the accumulators two at a
+/// The loop over `n` groups of four int16 outputs: the accumulators two at a
 /// time by `LDM` (r4, r5), the pairs packed into r0 and `{t}`, then `$post` (the clamp of
 /// both words' halves, with the halfword-replicated `min` and `max` that the block pushed
 /// and `LDM` reads back from the stack into r1, r2) and two `STR` (not `STRD`, which would
@@ -256,13 +251,14 @@ fn halves2(x: i32) -> i32 {
 /// Whole groups of four channels go at once: the outputs saturated to the output type
 /// (`SSAT`), gathered into words and clamped all together (`SSUB8`/`SSUB16` set each lane's
 /// GE bits where the difference is non-negative, `SEL` picks by them), stored by word: per
-/// four outputs 40 instructions (int8, the whole range), 45 (int8 with a clamp), 36 (int16,
-/// the whole range), 41 (int16 clamped below only), 45 (int16 clamped), instead of 48 to 72
+/// four outputs 36 instructions (int8, the whole range), 41 (int8 with a clamp), 36 (int16,
+/// the whole range), 41 (int16 clamped below only), 45 (int16 clamped), instead of 44 to 68
 /// one at a time. Exact because
 /// the clamp range lies within the output type (checked, else one at a time): a value
 /// beyond it clamps to the same bound whether saturated first or not. The clamps go in
-/// `i32::clamp`'s order (`max` wins should `min > max`, which no validated file has). Int16
-/// with a zero point (0 in every validated file) and the last `n % 4` go one at a time.
+/// `i32::clamp`'s order (`max` wins should `min > max`, which no validated file has). The
+/// last `n % 4` go one at a time. `dk`'s `khi` hold the zero point (`ChannelParams` on this
+/// target).
 #[inline(never)]
 pub(super) fn run<B: Act>(acc: &[i32], dk: &[[i32; 3]], oq: &OutQuant, out: &mut [B]) {
     let n = acc.len();
@@ -278,11 +274,9 @@ pub(super) fn run<B: Act>(acc: &[i32], dk: &[[i32; 3]], oq: &OutQuant, out: &mut
     let mut done = 0;
     if let Some(o) = B::as_i8_mut(out) {
         let po = o.as_mut_ptr();
-        // The int8 zero point is added in 32 bits as `body!` does (exact within int16).
-        if fits && (-128..=127).contains(&oq.out_zp) {
-            let zp = oq.out_zp;
+        if fits {
             if whole {
-                quad8_loop!("", pa, pk, po, quads, zp, [0, 0]);
+                quad8_loop!("", pa, pk, po, quads, [0, 0]);
             } else {
                 let k = [bytes4(oq.min), bytes4(oq.max)];
                 quad8_loop!(
@@ -291,7 +285,6 @@ pub(super) fn run<B: Act>(acc: &[i32], dk: &[[i32; 3]], oq: &OutQuant, out: &mut
                     pk,
                     po,
                     quads,
-                    zp,
                     k
                 );
             }
@@ -299,7 +292,7 @@ pub(super) fn run<B: Act>(acc: &[i32], dk: &[[i32; 3]], oq: &OutQuant, out: &mut
         }
     } else if let Some(o) = B::as_i16_mut(out) {
         let po = o.as_mut_ptr();
-        if fits && oq.out_zp == 0 {
+        if fits {
             let k = [halves2(oq.min), halves2(oq.max)];
             if whole {
                 quad16_loop!("", pa, pk, po, quads, k);
@@ -342,7 +335,7 @@ fn run_single<B: Act>(acc: &[i32], dk: &[[i32; 3]], oq: &OutQuant, out: &mut [B]
     let (dk, out) = (&dk[..n], &mut out[..n]);
     let (pa, pk) = (acc.as_ptr(), dk.as_ptr());
     let whole = oq.min == B::MIN && oq.max == B::MAX;
-    let (zp, min, max) = (oq.out_zp, oq.min, oq.max);
+    let (min, max) = (oq.min, oq.max);
     if let Some(o) = B::as_i8_mut(out) {
         let po = o.as_mut_ptr();
         if whole {
@@ -353,22 +346,11 @@ fn run_single<B: Act>(acc: &[i32], dk: &[[i32; 3]], oq: &OutQuant, out: &mut [B]
                 pk,
                 po,
                 n,
-                zp,
                 min,
                 max
             );
         } else {
-            run_loop!(
-                clamp!(),
-                "strb {v}, [{po}], #1",
-                pa,
-                pk,
-                po,
-                n,
-                zp,
-                min,
-                max
-            );
+            run_loop!(clamp!(), "strb {v}, [{po}], #1", pa, pk, po, n, min, max);
         }
     } else if let Some(o) = B::as_i16_mut(out) {
         let po = o.as_mut_ptr();
@@ -380,22 +362,11 @@ fn run_single<B: Act>(acc: &[i32], dk: &[[i32; 3]], oq: &OutQuant, out: &mut [B]
                 pk,
                 po,
                 n,
-                zp,
                 min,
                 max
             );
         } else {
-            run_loop!(
-                clamp!(),
-                "strh {v}, [{po}], #2",
-                pa,
-                pk,
-                po,
-                n,
-                zp,
-                min,
-                max
-            );
+            run_loop!(clamp!(), "strh {v}, [{po}], #2", pa, pk, po, n, min, max);
         }
     }
 }

@@ -149,6 +149,10 @@ pub fn dsp_params(m: i32, s: i32) -> Option<(i32, u32)> {
     Some((1i32 << (right - 2), right - 1))
 }
 
+/// Whether [`ChannelParams`] folds the output zero point into the DSP constants (the
+/// Cortex-M4, whose `arm_dsp::run` then adds none).
+const FOLD_ZP: bool = cfg!(reins_arm_dsp);
+
 /// Decoded multipliers and shifts of channels `[base, base + len)`.
 ///
 /// The arrays start uninitialised: zeroing their 8 KiB on every kernel call cost the
@@ -163,15 +167,23 @@ pub struct ChannelParams {
     /// right shift is a multiply-high by it.
     rmul: [MaybeUninit<i32>; BLOCK],
     /// `(m, 2^(right - 2), right - 1)` per channel, for [`requant_dsp`] (meaningful when
-    /// `dsp`), side by side: the Cortex-M4 loads a channel's three with one `LDM`.
+    /// `dsp`), side by side: the Cortex-M4 loads a channel's three with one `LDM`. There
+    /// (`reins_arm_dsp`) the middle one also holds the output's zero point, `zp 2^(right -
+    /// 1)` added: `(hi + zp 2^sh) >> sh = (hi >> sh) + zp` exactly, so the zero point costs
+    /// no instruction an output (a block where the sum could overflow is not `dsp`).
     dsp_k: [MaybeUninit<[i32; 3]>; BLOCK],
     base: usize,
     len: usize,
+    /// The output zero point the block was decoded for.
+    zp: i32,
     /// Every multiplier of the block is non-negative (the lean path is exact).
     lean: bool,
     /// Every channel of the block has `m >= 0`, no left shift and `right >= 2`
     /// ([`requant_dsp`] is exact).
     dsp: bool,
+    /// `m`, `left`, `right`, `mask` and `rmul` are written for the block (the general and
+    /// lean formulas' arrays).
+    general: bool,
 }
 
 /// Entries `[k, k + n)` of `a`, whose `[0, len)` are initialised; panics past `len`.
@@ -200,6 +212,8 @@ impl ChannelParams {
             dsp_k: [MaybeUninit::uninit(); BLOCK],
             base: 0,
             len: 0,
+            zp: 0,
+            general: false,
             lean: false,
             dsp: false,
         }
@@ -208,10 +222,11 @@ impl ChannelParams {
     /// Makes sure channels `[c0, c0 + n)` are decoded (loading from `c0` up to `BLOCK`
     /// channels of the `total` when they are not). `n <= BLOCK`.
     #[inline(always)]
-    fn ensure(&mut self, q: &ChannelQuant<'_>, c0: usize, n: usize, total: usize) {
-        if c0 >= self.base && c0 + n <= self.base + self.len {
+    fn ensure(&mut self, q: &ChannelQuant<'_>, c0: usize, n: usize, total: usize, zp: i32) {
+        if c0 >= self.base && c0 + n <= self.base + self.len && (!FOLD_ZP || zp == self.zp) {
             return;
         }
+        self.zp = zp;
         let len = (total - c0).clamp(n, BLOCK);
         let mult = &q.multiplier[4 * c0..4 * (c0 + len)];
         let shift = &q.shift[c0..c0 + len];
@@ -221,24 +236,41 @@ impl ChannelParams {
             let m = i32::from_le_bytes([m[0], m[1], m[2], m[3]]);
             let s = s as i8 as i32;
             let right = (-s).clamp(0, 31) as u32;
-            self.m[j].write(m);
-            self.left[j].write(s.clamp(0, 30));
-            self.right[j].write(right as i32);
-            self.mask[j].write((1u32 << right).wrapping_sub(1) as i32);
-            self.rmul[j].write(if right == 0 {
-                0
+            let khi = 1i32.wrapping_shl(right.wrapping_sub(2));
+            // The high word is within about ±1.5 * 2^30; with the zero point's `zp 2^sh`
+            // below 2^29 in magnitude the sum cannot overflow.
+            let sh = right.saturating_sub(1);
+            let folds = !FOLD_ZP || zp.unsigned_abs() < 1u32 << (29u32.saturating_sub(sh));
+            let khi = if FOLD_ZP {
+                khi.wrapping_add(zp.wrapping_shl(sh))
             } else {
-                (1u64 << (32 - right)) as u32 as i32
-            });
-            self.dsp_k[j].write([
-                m,
-                1i32.wrapping_shl(right.wrapping_sub(2)),
-                right as i32 - 1,
-            ]);
+                khi
+            };
+            self.dsp_k[j].write([m, khi, right as i32 - 1]);
             self.lean &= m >= 0;
-            self.dsp &= m >= 0 && s <= -2;
+            self.dsp &= m >= 0 && s <= -2 && folds;
         }
         (self.base, self.len) = (c0, len);
+        // The general formulas' arrays only where they may be read: everywhere off the
+        // Cortex-M4, there only for a block the DSP formula does not cover (decoding them
+        // for every block cost it about 20 instructions a channel).
+        self.general = !FOLD_ZP || !self.dsp;
+        if self.general {
+            for (j, (m, &s)) in mult.chunks_exact(4).zip(shift).enumerate().take(BLOCK) {
+                let m = i32::from_le_bytes([m[0], m[1], m[2], m[3]]);
+                let s = s as i8 as i32;
+                let right = (-s).clamp(0, 31) as u32;
+                self.m[j].write(m);
+                self.left[j].write(s.clamp(0, 30));
+                self.right[j].write(right as i32);
+                self.mask[j].write((1u32 << right).wrapping_sub(1) as i32);
+                self.rmul[j].write(if right == 0 {
+                    0
+                } else {
+                    (1u64 << (32 - right)) as u32 as i32
+                });
+            }
+        }
     }
 
     /// Requantizes `acc` (channels `c0..c0 + acc.len()` of `total`) into `out` (int8 or
@@ -257,15 +289,9 @@ impl ChannelParams {
         out: &mut [B],
     ) {
         let n = acc.len();
-        self.ensure(q, c0, n, total);
+        self.ensure(q, c0, n, total, oq.out_zp);
         let k = c0 - self.base;
         let len = self.len;
-        let (m, mask) = (written(&self.m, len, k, n), written(&self.mask, len, k, n));
-        let (left, right) = (
-            written(&self.left, len, k, n),
-            written(&self.right, len, k, n),
-        );
-        let rmul = written(&self.rmul, len, k, n);
         let out = &mut out[..n];
         let dk = written(&self.dsp_k, len, k, n);
         if I::DSP_REQUANT && self.dsp {
@@ -273,16 +299,29 @@ impl ChannelParams {
             arm_dsp::run(acc, dk, oq, out);
             #[cfg(not(reins_arm_dsp))]
             for (j, &[m, khi, sh]) in dk.iter().enumerate() {
+                // Not folded off the Cortex-M4 (`FOLD_ZP`): `requant_dsp` adds the zero point.
                 out[j] = B::put(requant_dsp(acc[j], m, khi, sh as u32, oq));
             }
             return;
         }
+        // `general` is set whenever the block is not `dsp` or off the Cortex-M4, which every
+        // path from here has; `written` would panic on a range `ensure` left unwritten.
+        let glen = if self.general { len } else { 0 };
+        let (m, mask) = (
+            written(&self.m, glen, k, n),
+            written(&self.mask, glen, k, n),
+        );
+        let (left, right) = (
+            written(&self.left, glen, k, n),
+            written(&self.right, glen, k, n),
+        );
+        let rmul = written(&self.rmul, glen, k, n);
         if self.lean {
             // Whole groups with SIMD where the path has it (8 with AVX2, 4 with SSE2); the
             // rest one at a time.
             let done = isa.requant_lean_groups(acc, m, left, right, rmul, mask, oq, out);
             for j in done..n {
-                out[j] = B::put(if self.dsp {
+                out[j] = B::put(if self.dsp && !FOLD_ZP {
                     let [m, khi, sh] = dk[j];
                     requant_dsp(acc[j], m, khi, sh as u32, oq)
                 } else {
@@ -318,7 +357,7 @@ impl ChannelParams {
         out: &mut [B],
         stride: usize,
     ) {
-        self.ensure(q, c0, n, total);
+        self.ensure(q, c0, n, total, oq.out_zp);
         let (k, len) = (c0 - self.base, self.len);
         let (m, mask) = (written(&self.m, len, k, n), written(&self.mask, len, k, n));
         let (left, right) = (
