@@ -269,6 +269,39 @@ macro_rules! group2 {
     };
 }
 
+/// A row pair's start: its two biases (two `LDR`: the file's biases need not be
+/// word-aligned, which `LDM` would need) as both pixels' sums, the activation cursor r10
+/// and its end lr, the rows' cursors r11 and r12.
+macro_rules! row_pair_head {
+    () => {
+        concat!(
+            "ldr r4, [r2], #4\n",
+            "ldr r5, [r2], #4\n",
+            "str r2, [sp, #8]\n",
+            "mov r6, r4\n",
+            "mov r7, r5\n",
+            "ldrd r10, r8, [sp, #16]\n",
+            "mov r11, r12\n",
+            "add r12, r11, r8\n",
+            "add lr, r10, r8, lsl #2\n",
+        )
+    };
+}
+
+/// A row pair's end: the four sums stored by `STM`, the cursors and the pairs left (its
+/// flags for the loop's branch) back to the frame.
+macro_rules! row_pair_tail {
+    () => {
+        concat!(
+            "ldm sp, {{r0, r1, r2, r3}}\n",
+            "stm r0!, {{r4, r5}}\n",
+            "stm r1!, {{r6, r7}}\n",
+            "subs r3, r3, #1\n",
+            "stm sp, {{r0, r1, r2, r3}}\n",
+        )
+    };
+}
+
 // A function of its own in `global_asm!` (not a naked function, stable only after this
 // crate's minimum Rust version), called through the C ABI.
 core::arch::global_asm!(
@@ -286,18 +319,38 @@ core::arch::global_asm!(
     "stm sp, {{r0, r1, r2, r3, r4, r5}}",
     // r12: the next row pair's first row.
     "mov r12, r6",
+    // An odd number of groups (the stem's field of 28) takes the loop at 1, which starts
+    // each row pair with one group; an even one the loop at 5 (two a pass) or 7, without a
+    // test per pair.
+    "tst r5, #4",
+    "bne 1f",
+    // A multiple of four groups: four a pass (one end test per 64 MACs) at 7.
+    "tst r5, #8",
+    "beq 7f",
+    "5:",
+    row_pair_head!(),
+    "6:",
+    group2!(),
+    group2!(),
+    "cmp r10, lr",
+    "bne 6b",
+    row_pair_tail!(),
+    "bne 5b",
+    "b 9f",
+    "7:",
+    row_pair_head!(),
+    "8:",
+    group2!(),
+    group2!(),
+    group2!(),
+    group2!(),
+    "cmp r10, lr",
+    "bne 8b",
+    row_pair_tail!(),
+    "bne 7b",
+    "b 9f",
     "1:",
-    "ldr r4, [r2], #4",
-    "ldr r5, [r2], #4",
-    "str r2, [sp, #8]",
-    "mov r6, r4",
-    "mov r7, r5",
-    "ldrd r10, r8, [sp, #16]",
-    "mov r11, r12",
-    "add r12, r11, r8",
-    "add lr, r10, r8, lsl #2",
-    "tst r8, #4",
-    "beq 2f",
+    row_pair_head!(),
     group2!(),
     "cmp r10, lr",
     "beq 3f",
@@ -307,12 +360,9 @@ core::arch::global_asm!(
     "cmp r10, lr",
     "bne 2b",
     "3:",
-    "ldm sp, {{r0, r1, r2, r3}}",
-    "stm r0!, {{r4, r5}}",
-    "stm r1!, {{r6, r7}}",
-    "subs r3, r3, #1",
-    "stm sp, {{r0, r1, r2, r3}}",
+    row_pair_tail!(),
     "bne 1b",
+    "9:",
     "add sp, #24",
     "pop {{r4, r5, r6, r7, r8, r9, r10, r11, pc}}",
     ".size reins_arm_pair_rows, . - reins_arm_pair_rows",

@@ -56,8 +56,14 @@ use super::{reference, Act, AddParams, ChannelQuant, ConvShape, KernelPath, OutQ
 
 /// Output channels accumulated together (an i32 array on the stack).
 const ACC: usize = BLOCK;
-/// Activations widened at a time for a fully connected layer.
+/// Activations widened at a time for a fully connected layer. On the Cortex-M4 the paper
+/// network's widest input (1,280) in one chunk: every chunk costs a pass of four-row calls
+/// over all the layer's rows (about 130 instructions each), more than the 1.5 KiB more
+/// stack and zeroing.
+#[cfg(not(reins_arm_dsp))]
 const CHUNK: usize = 512;
+#[cfg(reins_arm_dsp)]
+const CHUNK: usize = 1280;
 /// Largest receptive field (`kh * kw * cin`) the convolution keeps on the stack; larger ones
 /// fall back to the reference kernel (same bits, slower). 2048 covers 3x3 up to 227 input
 /// channels and the temporal Conv1d (k = 2) up to 1024.
@@ -398,6 +404,10 @@ pub(crate) fn lut(fast: Option<Fast>, table: &[u8; 256], x: &[i8], out: &mut [i8
             // (run time with `std`, the build's target features without): this CPU has it.
             return unsafe { avx2::lut(i, table, x, out) };
         }
+    }
+    #[cfg(reins_arm_dsp)]
+    if fast.is_some() {
+        return lut::lut8(table, x, out);
     }
     let _ = fast;
     reference::lut(table, x, out)
