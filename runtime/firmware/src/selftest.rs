@@ -120,6 +120,10 @@ fn out_quant<A: Act, B: Act>(rng: &mut Rng) -> OutQuant {
 pub enum Kind {
     Pointwise,
     Window,
+    /// A window as wide as its one-column input, padded above and below: the runtime's
+    /// layout of a Conv1d (`[T, 1, C]`, a `k x 1` kernel), whose pairs the fast kernel widens
+    /// straight from the input where no padding row is in the window.
+    Column,
     Depthwise,
     Fc,
 }
@@ -164,6 +168,28 @@ fn case<A: Act, B: Act>(rng: &mut Rng, kind: Kind) -> Result<(), (Kind, ConvShap
         pad_h: pad,
         pad_w: pad,
     };
+    if let Kind::Column = kind {
+        // 1 to 4 taps over 2 to 8 steps, 4 to 64 channels (whole groups of four half the
+        // time), padded by up to one step at either end.
+        let (h, kh) = (rng.range(2, 8) as usize, rng.range(1, 4) as usize);
+        let cin = rng.range(1, 16) as usize * if rng.range(0, 1) == 0 { 4 } else { 1 };
+        let cout = rng.range(1, 12) as usize;
+        let pad = rng.range(0, 1) as usize;
+        let h = h.max(kh);
+        s = ConvShape {
+            h,
+            w: 1,
+            cin: cin.min(W / (cout * kh)),
+            ho: h + 2 * pad - kh + 1,
+            wo: 1,
+            cout,
+            kh,
+            kw: 1,
+            stride: 1,
+            pad_h: pad,
+            pad_w: 0,
+        };
+    }
     if let Kind::Fc = kind {
         // n inputs: past one 4-wide group and odd; out: `cout` channels.
         s = ConvShape {
@@ -194,7 +220,7 @@ fn case<A: Act, B: Act>(rng: &mut Rng, kind: Kind) -> Result<(), (Kind, ConvShap
     }
     let fan = match kind {
         Kind::Depthwise => k * k,
-        _ => k * k * s.cin,
+        _ => s.kh * s.kw * s.cin,
     };
     let extreme = rng.range(0, 3) == 0;
     let qb = Quant::new(rng, s.cout, fan, widen::<A>() - widen::<B>(), extreme);
@@ -203,7 +229,7 @@ fn case<A: Act, B: Act>(rng: &mut Rng, kind: Kind) -> Result<(), (Kind, ConvShap
     let (xs, ws) = (&x[..s.in_len()], &wt[..nw]);
     let n = s.out_len();
     match kind {
-        Kind::Pointwise | Kind::Window => {
+        Kind::Pointwise | Kind::Window | Kind::Column => {
             fast::conv(&s, xs, ws, &q, &oq, &mut fo[..n]);
             reference::conv(&s, xs, ws, &q, &oq, &mut ro[..n]);
         }
@@ -234,7 +260,13 @@ type Case = fn(&mut Rng, Kind) -> Result<(), (Kind, ConvShape)>;
 /// Runs `per` cases of every kind for every type pair; the number run, or the first
 /// failure.
 pub fn run(rng: &mut Rng, per: usize) -> Result<usize, (Kind, ConvShape, &'static str)> {
-    let kinds = [Kind::Pointwise, Kind::Window, Kind::Depthwise, Kind::Fc];
+    let kinds = [
+        Kind::Pointwise,
+        Kind::Window,
+        Kind::Column,
+        Kind::Depthwise,
+        Kind::Fc,
+    ];
     let mut n = 0;
     for _ in 0..per {
         for kind in kinds {

@@ -106,57 +106,49 @@ pub(super) fn conv<I: Isa, A: Act, B: Act>(
     let direct =
         I::FUSED && s.kw == s.w && s.pad_w == 0 && field.is_multiple_of(4) && 2 * field <= PATCH;
     let inside = |i: usize| s.taps_y(i / s.wo) == (0, s.kh);
-    while direct && done + 2 <= s.ho * s.wo && inside(done) && inside(done + 1) {
-        let at = |i: usize| ((i / s.wo) * s.stride - s.pad_h) * s.w * s.cin;
-        let (a, b) = (&x[at(done)..][..field], &x[at(done + 1)..][..field]);
-        isa.widen_pair(a, b, oq.in_zp, &mut sc.p[..2 * field]);
-        let o = &mut out[done * s.cout..][..2 * s.cout];
-        let (oa, ob) = o.split_at_mut(s.cout);
-        let m = Matrix {
-            w,
-            q,
-            n: field,
-            cout: s.cout,
-        };
-        fused_pair(isa, &mut sc, m, oq, &mut rq, oa, ob);
-        done += 2;
-    }
     // Int8 inputs (the stem's frame) are gathered as raw bytes, the padding as the zero
     // point's byte, and widened once by `widen_pair`'s word loop: widening each kernel row
     // into an int16 patch first and repacking that cost the Cortex-M4's stem about 1,100
     // instructions a pixel pair, the byte gather about 100.
     let x8 = A::as_i8(x).filter(|_| fused && np + 4 <= FUSED_FIELD);
-    // The pixel `done` is, in raster order (kept as counters: a division per pixel
-    // measured in the stem's cost).
+    // Pixel `done` in raster order, kept as counters (a division per pixel measured in the
+    // stem's cost).
     let (mut oy, mut ox) = (0, 0);
-    while fused && done + 2 <= s.ho * s.wo {
-        let (buf, rest) = sc.p.split_at_mut(2 * FUSED_FIELD);
+    while done + 2 <= s.ho * s.wo {
         let (i, j) = (done, done + 1);
-        if let Some(x8) = x8 {
+        let (oyb, oxb) = if ox + 1 < s.wo {
+            (oy, ox + 1)
+        } else {
+            (oy + 1, 0)
+        };
+        if direct && inside(i) && inside(j) {
+            // `np == field` here (whole groups), and `wm` is `w`.
+            let at = |i: usize| ((i / s.wo) * s.stride - s.pad_h) * s.w * s.cin;
+            let (a, b) = (&x[at(i)..][..field], &x[at(j)..][..field]);
+            isa.widen_pair(a, b, oq.in_zp, &mut sc.p[..2 * field]);
+        } else if !fused {
+            break;
+        } else if let Some(x8) = x8 {
             let (ta, tb) = sc.row.split_at_mut(FUSED_FIELD);
             let zb = oq.in_zp as i8;
-            let (oyb, oxb) = if ox + 1 < s.wo {
-                (oy, ox + 1)
-            } else {
-                (oy + 1, 0)
-            };
             for (t, (py, pxl)) in [(&mut *ta, (oy, ox)), (&mut *tb, (oyb, oxb))] {
                 if !fill_inside_i8(isa, s, x8, zb, py, pxl, t) {
                     fill_patch_i8(s, x8, zb, py, pxl, &mut t[..np]);
                 }
             }
-            (oy, ox) = if oxb + 1 < s.wo {
-                (oyb, oxb + 1)
-            } else {
-                (oyb + 1, 0)
-            };
-            isa.widen_pair(&ta[..np], &tb[..np], oq.in_zp, &mut buf[..2 * np]);
+            isa.widen_pair(&ta[..np], &tb[..np], oq.in_zp, &mut sc.p[..2 * np]);
         } else {
+            let (buf, rest) = sc.p.split_at_mut(2 * FUSED_FIELD);
             let (ta, tb) = rest.split_at_mut(FUSED_FIELD);
-            fill_patch(s, x, oq.in_zp, i / s.wo, i % s.wo, &mut ta[..field]);
-            fill_patch(s, x, oq.in_zp, j / s.wo, j % s.wo, &mut tb[..field]);
+            fill_patch(s, x, oq.in_zp, oy, ox, &mut ta[..field]);
+            fill_patch(s, x, oq.in_zp, oyb, oxb, &mut tb[..field]);
             isa.widen_pair(&ta[..np], &tb[..np], 0, &mut buf[..2 * np]);
         }
+        (oy, ox) = if oxb + 1 < s.wo {
+            (oyb, oxb + 1)
+        } else {
+            (oyb + 1, 0)
+        };
         let o = &mut out[i * s.cout..][..2 * s.cout];
         let (oa, ob) = o.split_at_mut(s.cout);
         let m = Matrix {
@@ -265,7 +257,8 @@ pub(super) fn conv_x86<I: Transposed, A: Act, B: Act>(
 /// [`fill_patch`] for int8 activations, unwidened: the field of output pixel `(oy, ox)` as
 /// the input's bytes, each place outside the input (and `patch[field..]`, the rounding to
 /// whole groups) the zero point's byte `zp`, which widens to the 0 that `fill_patch` writes.
-#[inline(always)]
+/// A call: only border pixels take it.
+#[inline(never)]
 fn fill_patch_i8(s: &ConvShape, x: &[i8], zp: i8, oy: usize, ox: usize, patch: &mut [i8]) {
     let row_span = s.kw * s.cin;
     let (y0, y1) = s.taps_y(oy);
