@@ -2,7 +2,10 @@
 //! along rows (the weights `[ky][kx][c]` are contiguous in `c`): groups of `DW_GROUP`
 //! channels with the taps innermost (the Cortex-M4's DSP halfword multiplies, AVX2), or the
 //! whole channel block innermost (SSE2, portable), as the path's `Isa::DW_TAPS_INNER` says.
-//! Must equal [`crate::kernels::reference::depthwise`] bit for bit.
+//! On the Cortex-M4 a layer of at most 9 taps and 256 channels, a multiple of four (every
+//! one of the paper's), goes by tap pairs instead (`dot/arm_dw_pairs.rs`), the rest through
+//! the per-tap blocks of `dot/arm_dw.rs`. Must equal
+//! [`crate::kernels::reference::depthwise`] bit for bit.
 
 use super::rows::load_bias;
 use super::DW;

@@ -11,8 +11,10 @@
 //! Conv1d among them, and the choice of strategy), `packed.rs` (x86_64: dense convolutions
 //! against weights prepared in channels-in-lanes order; `strip.rs`, its stem by input
 //! rows), `depthwise_x86.rs` (AVX2 against taps prepared in pairs; `depthwise_avx512.rs`,
-//! two taps of 16 channels per `vpdpwssd`), `pointwise.rs`, `depthwise.rs`, `fc.rs`,
-//! `add.rs`, `lut.rs` (the int16 table lookup by word loads; `lut_x86.rs`, by gathers);
+//! two taps of 16 channels per `vpdpwssd`), `pointwise.rs`, `depthwise.rs` (on the
+//! Cortex-M4 by tap pairs, `dot/arm_dw_pairs.rs`), `fc.rs`, `add.rs`, `lut.rs` (the int16
+//! table lookup by word loads, the Cortex-M4's int8 one four a word; `lut_x86.rs`, by
+//! gathers);
 //! `rows.rs` holds what they share (the scratch, the row sweeps). This file holds
 //! [`Fast`], the kernels bound to one [`KernelPath`], and the dispatch to each path.
 //!
