@@ -61,6 +61,15 @@ impl Isa for Avx512 {
         let n = p.len();
         let wide = n - n % 32;
         let rows = [&w[0][..n], &w[1][..n], &w[2][..n], &w[3][..n]];
+        if wide == 0 {
+            // Shorter than one vector (the scalars' 5 inputs): plain sums. The 512-bit
+            // block's horizontal sums and AVX2's tail cost a 5 -> 160 layer 2.6 us.
+            return rows.map(|r| {
+                p.iter()
+                    .zip(r)
+                    .fold(0i32, |a, (&x, &v)| a.wrapping_add(x as i32 * v as i32))
+            });
+        }
         // SAFETY: `self` is an `Avx512`, which `Avx512::new` returns only after detecting
         // AVX-512F/BW/VNNI: this CPU has them. Every load reads 32 i16 of `p` or 32 i8 of a
         // row at `i`, `i + 32 <= wide <= n` = every row's length.
