@@ -5,8 +5,9 @@
 //! int16) are repacked by `PKHBT`/`PKHTB` into `(x_A, x_B)` per channel, and the weights are
 //! packed once per call into the same `(w_A, w_B)` halfword pairs ([`pack`]). Per group of
 //! four channels and tap pair: int8 2 table loads, 2 activation words, 4 `SXTB16`, 4 `PKH`,
-//! 4 weight words and 4 `SMLAD`, 22 instructions for 8 MACs with the loop (the per-tap
-//! kernel of `arm_dw.rs` takes 30); int16 20. An odd last tap goes alone with `SMLAxy`.
+//! 4 weight words and 4 `SMLAD`, 20 instructions for 8 MACs (the per-tap kernel of
+//! `arm_dw.rs` takes 30), 22 in the counted loop of a kernel other than 3x3; int16 18 (20).
+//! An odd last tap goes alone with `SMLAxy`.
 //!
 //! The zero point leaves the inner loop: `Σ (x - zp) w = Σ x w - zp Σ w`, so the biases are
 //! folded once per call (`bias - zp Σ_taps w`, wrapping, as the reference's sum wraps), the
@@ -340,12 +341,11 @@ macro_rules! single16 {
     };
 }
 
-/// The function `$name`: per group the biases by `LDM` into r0-r3, the tap pairs (`$pair`,
-/// counted in r9), the odd tap (`$single`) if any, the sums stored by `STM`, the group's
-/// offset r11 advanced by `$step` bytes. The frame on the stack: table, biases, sums,
-/// groups left, pairs, odd.
+/// The function `$name`: `$setup` once, then per group `$group` (the group's sums in r0-r3,
+/// from its biases), the sums stored by `STM`, the group's offset r11 advanced by `$step`
+/// bytes. The frame on the stack: table, biases, sums, groups left, pairs, odd.
 macro_rules! dw_fn {
-    ($name:literal, $pair:expr, $single:expr, $step:literal) => {
+    ($name:literal, $setup:expr, $group:expr, $step:literal) => {
         core::arch::global_asm!(
             concat!(".pushsection .text.", $name, ",\"ax\",%progbits"),
             concat!(".globl ", $name),
@@ -359,24 +359,9 @@ macro_rules! dw_fn {
             "stm sp, {{r1, r3, r4, r5, r6, r7}}",
             "mov r12, r2",
             "mov r11, r8",
+            $setup,
             "1:",
-            "ldr lr, [sp, #4]",
-            "ldm lr!, {{r0, r1, r2, r3}}",
-            "str lr, [sp, #4]",
-            "ldr r10, [sp, #0]",
-            "ldr r9, [sp, #16]",
-            "cmp r9, #0",
-            "beq 3f",
-            "2:",
-            $pair,
-            "subs r9, r9, #1",
-            "bne 2b",
-            "3:",
-            "ldr r9, [sp, #20]",
-            "cmp r9, #0",
-            "beq 4f",
-            $single,
-            "4:",
+            $group,
             "ldr lr, [sp, #8]",
             "stm lr!, {{r0, r1, r2, r3}}",
             "str lr, [sp, #8]",
@@ -393,52 +378,72 @@ macro_rules! dw_fn {
     };
 }
 
-dw_fn!("reins_arm_dw_pairs8", pair8!(), single8!(), "4");
-dw_fn!("reins_arm_dw_pairs16", pair16!(), single16!(), "8");
+/// Any number of taps: the biases through lr, the tap pairs (`$pair`) counted in r9, the odd
+/// tap (`$single`) if the frame says so.
+macro_rules! counted {
+    ($pair:expr, $single:expr) => {
+        concat!(
+            "ldr lr, [sp, #4]\n",
+            "ldm lr!, {{r0, r1, r2, r3}}\n",
+            "str lr, [sp, #4]\n",
+            "ldr r10, [sp, #0]\n",
+            "ldr r9, [sp, #16]\n",
+            "cmp r9, #0\n",
+            "beq 3f\n",
+            "2:\n",
+            $pair,
+            "subs r9, r9, #1\n",
+            "bne 2b\n",
+            "3:\n",
+            "ldr r9, [sp, #20]\n",
+            "cmp r9, #0\n",
+            "beq 4f\n",
+            $single,
+            "4:\n",
+        )
+    };
+}
 
-/// The 3x3 kernel's function `$name`: four pairs and the odd tap written out, no counts.
-macro_rules! dw9_fn {
-    ($name:literal, $pair:expr, $single:expr, $step:literal) => {
-        core::arch::global_asm!(
-            concat!(".pushsection .text.", $name, ",\"ax\",%progbits"),
-            concat!(".globl ", $name),
-            ".p2align 2",
-            concat!(".type ", $name, ",%function"),
-            ".thumb_func",
-            concat!($name, ":"),
-            "push {{r4, r5, r6, r7, r8, r9, r10, r11, lr}}",
-            "ldm r0, {{r1, r2, r3, r4, r5, r6, r7, r8}}",
-            "sub sp, #24",
-            "stm sp, {{r1, r3, r4, r5, r6, r7}}",
-            "mov r12, r2",
-            "mov r11, r8",
-            "ldr r9, [sp, #4]",
-            "1:",
-            "ldm r9!, {{r0, r1, r2, r3}}",
-            "ldr r10, [sp, #0]",
+/// The 3x3 kernel: four pairs and the odd tap written out, no counts; r9 (free of the count)
+/// keeps the biases' cursor, set by the setup `"ldr r9, [sp, #4]"`.
+macro_rules! nine {
+    ($pair:expr, $single:expr) => {
+        concat!(
+            "ldm r9!, {{r0, r1, r2, r3}}\n",
+            "ldr r10, [sp, #0]\n",
             $pair,
             $pair,
             $pair,
             $pair,
             $single,
-            "ldr lr, [sp, #8]",
-            "stm lr!, {{r0, r1, r2, r3}}",
-            "str lr, [sp, #8]",
-            concat!("add r11, r11, #", $step),
-            "ldr lr, [sp, #12]",
-            "subs lr, lr, #1",
-            "str lr, [sp, #12]",
-            "bne 1b",
-            "add sp, #24",
-            "pop {{r4, r5, r6, r7, r8, r9, r10, r11, pc}}",
-            concat!(".size ", $name, ", . - ", $name),
-            ".popsection",
-        );
+        )
     };
 }
 
-dw9_fn!("reins_arm_dw9_pairs8", pair8!(), single8!(), "4");
-dw9_fn!("reins_arm_dw9_pairs16", pair16!(), single16!(), "8");
+dw_fn!(
+    "reins_arm_dw_pairs8",
+    "",
+    counted!(pair8!(), single8!()),
+    "4"
+);
+dw_fn!(
+    "reins_arm_dw_pairs16",
+    "",
+    counted!(pair16!(), single16!()),
+    "8"
+);
+dw_fn!(
+    "reins_arm_dw9_pairs8",
+    "ldr r9, [sp, #4]",
+    nine!(pair8!(), single8!()),
+    "4"
+);
+dw_fn!(
+    "reins_arm_dw9_pairs16",
+    "ldr r9, [sp, #4]",
+    nine!(pair16!(), single16!()),
+    "8"
+);
 
 extern "C" {
     /// The int8 groups of one pixel (see [`Args`]); all of r0-r12 and lr are its own.
