@@ -249,28 +249,36 @@ impl ChannelParams {
             self.dsp_k[j].write([m, khi, right as i32 - 1]);
             self.lean &= m >= 0;
             self.dsp &= m >= 0 && s <= -2 && folds;
+            if !FOLD_ZP {
+                self.general_one(j, m, s);
+            }
         }
         (self.base, self.len) = (c0, len);
         // The general formulas' arrays only where they may be read: everywhere off the
-        // Cortex-M4, there only for a block the DSP formula does not cover (decoding them
-        // for every block cost it about 20 instructions a channel).
+        // Cortex-M4 (in the same pass), there only for a block the DSP formula does not cover
+        // (decoding them for every block cost it about 20 instructions a channel).
         self.general = !FOLD_ZP || !self.dsp;
-        if self.general {
+        if FOLD_ZP && self.general {
             for (j, (m, &s)) in mult.chunks_exact(4).zip(shift).enumerate().take(BLOCK) {
                 let m = i32::from_le_bytes([m[0], m[1], m[2], m[3]]);
-                let s = s as i8 as i32;
-                let right = (-s).clamp(0, 31) as u32;
-                self.m[j].write(m);
-                self.left[j].write(s.clamp(0, 30));
-                self.right[j].write(right as i32);
-                self.mask[j].write((1u32 << right).wrapping_sub(1) as i32);
-                self.rmul[j].write(if right == 0 {
-                    0
-                } else {
-                    (1u64 << (32 - right)) as u32 as i32
-                });
+                self.general_one(j, m, s as i8 as i32);
             }
         }
+    }
+
+    /// The general and lean formulas' entries `j` for multiplier `m` and shift `s`.
+    #[inline(always)]
+    fn general_one(&mut self, j: usize, m: i32, s: i32) {
+        let right = (-s).clamp(0, 31) as u32;
+        self.m[j].write(m);
+        self.left[j].write(s.clamp(0, 30));
+        self.right[j].write(right as i32);
+        self.mask[j].write((1u32 << right).wrapping_sub(1) as i32);
+        self.rmul[j].write(if right == 0 {
+            0
+        } else {
+            (1u64 << (32 - right)) as u32 as i32
+        });
     }
 
     /// Requantizes `acc` (channels `c0..c0 + acc.len()` of `total`) into `out` (int8 or
