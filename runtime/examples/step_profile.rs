@@ -3,9 +3,10 @@
 //! per op and per op kind, then the step's p50, p99 and their ratio over STEPS steps
 //! (default 2000).
 //!
-//! `cargo run --release -p runtime --example step_profile [STEPS] [int8|int16|FILE.rpol]`
+//! `cargo run --release -p runtime --example step_profile [STEPS] [int8|int16|FILE.rpol] [PATH]`
 //! (int8 activations by default; `int16` the exporter's default; or any policy file), on the
-//! kernel path the CPU has (detected at run time: AVX-512 VNNI, AVX2 or SSE2; printed first).
+//! kernel path the CPU has (detected at run time: AVX-512 VNNI, AVX2 or SSE2; printed
+//! first) or the one named (`avx512-vnni`, `avx2`, ...: `KernelPath::name`).
 //! Other load on the machine shows up in p99 first: compare numbers taken at quiet moments.
 use runtime::{Policy, FRAME_BYTES};
 use std::time::Instant;
@@ -29,6 +30,14 @@ fn main() {
     let arena_bytes = Policy::arena_bytes(&file).unwrap_or_else(|e| panic!("{path}: {e}"));
     let mut arena = vec![0u8; arena_bytes];
     let mut p = Policy::new(&file, &mut arena).unwrap_or_else(|e| panic!("{path}: {e}"));
+    if let Some(name) = std::env::args().nth(3) {
+        let k = runtime::KernelPath::ALL
+            .into_iter()
+            .find(|k| k.name() == name)
+            .unwrap_or_else(|| panic!("no kernel path {name}"));
+        p.set_kernel_path(k)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
     println!("kernel path {}, arena {arena_bytes} bytes", p.kernel_path());
     let kinds: Vec<&'static str> = p
         .file()

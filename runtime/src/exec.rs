@@ -237,6 +237,23 @@ pub(crate) fn conv_weights<'a>(
     }
 }
 
+/// The inputs, outputs and weights of a fully connected layer with an activation output
+/// (the layers `crate::prepared` may repack; `None` for any other op, an int32 output or an
+/// unresolved tensor id).
+pub(crate) fn fc_weights<'a>(op: &Op<'a>, tensors: &[Tensor]) -> Option<(usize, usize, &'a [i8])> {
+    let io = model_format::op_io(op);
+    let i = tensors.get(*io.inputs().first()? as usize)?;
+    let o = tensors.get(io.output as usize)?;
+    match *op {
+        Op::FullyConnected { ref params, .. } if o.dtype.is_activation() => Some((
+            i.elements() as usize,
+            o.shape[0] as usize,
+            as_i8(params.weights),
+        )),
+        _ => None,
+    }
+}
+
 /// Geometry of a Conv1d over `[T, C]`: `[H = T, W = 1, C]` with a k x 1 window.
 fn conv1d_shape(i: &Tensor, o: &Tensor, kernel: u8, pad: u8) -> ConvShape {
     ConvShape {
@@ -254,8 +271,9 @@ fn conv1d_shape(i: &Tensor, o: &Tensor, kernel: u8, pad: u8) -> ConvShape {
     }
 }
 
-/// Runs `op` with kernels `k` (the fast ones on `f`'s path; a dense convolution's weights
-/// as `crate::prepared` repacked them in `wt`, empty where it did not). Returns false when
+/// Runs `op` with kernels `k` (the fast ones on `f`'s path; a dense convolution's or a
+/// fully connected layer's weights as `crate::prepared` repacked them in `wt`, empty where
+/// it did not). Returns false when
 /// its tensors did not resolve (never for a validated file).
 pub(crate) fn run(
     op: &Op<'_>,
@@ -345,7 +363,7 @@ pub(crate) fn run(
                 return false;
             };
             each_pair!(x, y, |a, b| match fast {
-                Some(f) => f.fc(n, cout, a, w, &q, &oq, b),
+                Some(f) => f.fc_prepared(n, cout, a, w, wt, &q, &oq, b),
                 None => reference::fc(n, cout, a, w, &q, &oq, b),
             });
         }

@@ -6,21 +6,28 @@
 //! pairs with 16 output channels side by side (`kernels::fast::prepare`), which the SSE2 and
 //! AVX2 kernels sweep with one broadcast and one `pmaddwd` per 8 channels and no horizontal
 //! sums; each depthwise one's taps go in pairs interleaved as the AVX2 kernel's
-//! `vpmaddwd` reads them. Repacking on every step instead would cost as much as the layer. The region
+//! `vpmaddwd` reads them. Where the CPU has AVX-512 VNNI, the one-column layers (the Conv1d,
+//! and every fully connected layer with an activation output, as `[1, n]`) also get their
+//! int8 rows 16 channels side by side in groups of four inputs, as `vpdpbusd` reads them,
+//! after their channels' weight sums (`kernels::fast::prepare_fc`; `fast/vnni.rs`).
+//! Repacking on every step instead would cost as much as the layer. The region
 //! follows the activations in the caller's arena, op after op in file order, and
 //! [`crate::Policy::arena_bytes`] counts it. Other targets prepare nothing: their kernels
 //! read the file's rows, and their arena is the file's.
 
-use crate::exec::conv_weights;
-use crate::kernels::fast::{prepare, prepared_len};
+use crate::exec::{conv_weights, fc_weights};
+use crate::kernels::fast::{prepare, prepare_fc, prepared_fc_len, prepared_len};
 #[cfg(target_arch = "x86_64")]
 use model_format::MAX_OPS;
 use model_format::{Op, PolicyFile};
 
 /// The prepared entries (i16) of `op`: 0 for an op with nothing to prepare.
 pub(crate) fn op_len(op: &Op<'_>, pf: &PolicyFile<'_>) -> usize {
-    match conv_weights(op, pf.tensors()) {
-        Some((s, _, dw)) => prepared_len(&s, dw),
+    if let Some((s, _, dw)) = conv_weights(op, pf.tensors()) {
+        return prepared_len(&s, dw);
+    }
+    match fc_weights(op, pf.tensors()) {
+        Some((n, cout, _)) => prepared_fc_len(n, cout),
         None => 0,
     }
 }
@@ -71,6 +78,12 @@ pub(crate) fn fill(pf: &PolicyFile<'_>, out: &mut [i16]) {
             let n = prepared_len(&s, dw);
             if n > 0 && at + n <= out.len() {
                 prepare(&s, dw, w, &mut out[at..at + n]);
+            }
+            at += n;
+        } else if let Some((n_in, cout, w)) = fc_weights(op, pf.tensors()) {
+            let n = prepared_fc_len(n_in, cout);
+            if n > 0 && at + n <= out.len() {
+                prepare_fc(n_in, cout, w, &mut out[at..at + n]);
             }
             at += n;
         }

@@ -8,7 +8,9 @@ mod support;
 
 use proptest::prelude::*;
 use runtime::kernels::fast::Fast;
-use runtime::kernels::{fast, reference, Act, AddParams, ChannelQuant, ConvShape, OutQuant};
+use runtime::kernels::{
+    fast, reference, Act, AddParams, ChannelQuant, ConvShape, KernelPath, OutQuant,
+};
 use support::testgraph::Rng;
 
 /// Per-channel blobs: mostly realistic multipliers and shifts, sometimes the extremes.
@@ -193,6 +195,39 @@ fn wide_conv_case() -> impl Strategy<Value = Conv> {
         })
 }
 
+/// A Conv1d case with many output channels and steps: the AVX-512 VNNI kernel sums one to
+/// three output steps together over sweeps of 8, 4, 2 and 1 blocks of 16 channels, and
+/// requantizes in chunks of 256, so each combination and a second chunk are crossed.
+fn wide_conv1d_case() -> impl Strategy<Value = Conv> {
+    let (h, cin, cout) = if MIRI { (5, 12, 70) } else { (12, 70, 300) };
+    (
+        1usize..h,
+        1usize..cin,
+        prop_oneof![1usize..40, 60usize..cout.min(150), 250usize..cout.max(251)],
+        1usize..4,
+        0usize..3,
+        any::<u64>(),
+    )
+        .prop_filter_map("window must fit", |(h, cin, cout, k, pad, seed)| {
+            let pad_h = pad % k;
+            let ho = (h + 2 * pad_h).checked_sub(k)? + 1;
+            let s = ConvShape {
+                h,
+                w: 1,
+                cin,
+                ho,
+                wo: 1,
+                cout,
+                kh: k,
+                kw: 1,
+                stride: 1,
+                pad_h,
+                pad_w: 0,
+            };
+            Some(Conv { s, seed })
+        })
+}
+
 /// A case's data: activations, weights, per-channel quantization and the output's.
 fn conv_data<A: Act, B: Act>(c: &Conv, depthwise: bool) -> (Vec<A>, Vec<i8>, Quant, OutQuant) {
     let mut rng = Rng(c.seed);
@@ -284,6 +319,20 @@ fn run_fc<A: Act, B: Act>(c: &Fc, k: Option<Fast>) -> Vec<B> {
         None => reference::fc(c.n, c.cout, &x, &w, &q.q(), &oq, &mut out),
         Some(f) => f.fc(c.n, c.cout, &x, &w, &q.q(), &oq, &mut out),
     }
+    out
+}
+
+/// [`run_fc`] on weights prepared by `fast::prepare_fc` (what a `Policy` runs: on x86_64
+/// with AVX-512 VNNI the layout of `vpdpbusd`, 16 channels side by side).
+fn run_fc_prepared<A: Act, B: Act>(c: &Fc, k: Option<Fast>) -> Vec<B> {
+    let Some(f) = k else {
+        return run_fc::<A, B>(c, None);
+    };
+    let (x, w, q, oq) = fc_data::<A, B>(c);
+    let mut wt = vec![0i16; fast::prepared_fc_len(c.n, c.cout)];
+    fast::prepare_fc(c.n, c.cout, &w, &mut wt);
+    let mut out = vec![B::default(); c.cout];
+    f.fc_prepared(c.n, c.cout, &x, &w, &wt, &q.q(), &oq, &mut out);
     out
 }
 
@@ -407,6 +456,13 @@ same_bits! {
     depthwise_i16_to_i8_prepared: conv_case(true, false) => |c, k| run_conv_prepared::<i16, i8>(&c, true, k);
     conv2d_i16_wide_prepared: wide_conv_case() => |c, k| run_conv_prepared::<i16, i16>(&c, false, k);
     conv2d_i8_to_i16_wide_prepared: wide_conv_case() => |c, k| run_conv_prepared::<i8, i16>(&c, false, k);
+    conv1d_prepared: conv_case(false, true) => |c, k| run_conv_prepared::<i8, i8>(&c, false, k);
+    conv1d_i16_to_i8_prepared: conv_case(false, true) => |c, k| run_conv_prepared::<i16, i8>(&c, false, k);
+    conv1d_i16_wide_prepared: wide_conv1d_case() => |c, k| run_conv_prepared::<i16, i16>(&c, false, k);
+    conv1d_wide_prepared: wide_conv1d_case() => |c, k| run_conv_prepared::<i8, i8>(&c, false, k);
+    fc_prepared: fc_case() => |c, k| run_fc_prepared::<i8, i8>(&c, k);
+    fc_i16_prepared: fc_case() => |c, k| run_fc_prepared::<i16, i16>(&c, k);
+    fc_i16_to_i8_prepared: fc_case() => |c, k| run_fc_prepared::<i16, i8>(&c, k);
 }
 
 /// On x86_64 the shapes of the paper network's stem, pointwise and depthwise layers are
@@ -439,6 +495,28 @@ fn which_paper_layers_are_prepared() {
     assert_eq!(fast::prepared_len(&dw, true), expect(5 * 96 * 2));
     // A receptive field past the kernel's patch is not prepared.
     assert_eq!(fast::prepared_len(&shape(4, 300, 8, 3, 1), false), 0);
+    // The temporal Conv1d (4 x 512 -> 3 x 128, k = 2) and the encoder's 1280 -> 512 fully
+    // connected layer, where the CPU has AVX-512 VNNI: 16 channels side by side (the
+    // blocks' sums as i32, then 64 bytes a block and group of four inputs).
+    let vnni = |blocks: usize, groups: usize| match KernelPath::Avx512Vnni.is_available() {
+        true => blocks * (32 + 32 * groups),
+        false => 0,
+    };
+    let conv1d = ConvShape {
+        h: 4,
+        w: 1,
+        cin: 512,
+        ho: 3,
+        wo: 1,
+        cout: 128,
+        kh: 2,
+        kw: 1,
+        stride: 1,
+        pad_h: 0,
+        pad_w: 0,
+    };
+    assert_eq!(fast::prepared_len(&conv1d, false), vnni(8, 256));
+    assert_eq!(fast::prepared_fc_len(1280, 512), vnni(32, 320));
 }
 
 /// The reference's output and each path's fast one agree on `c` (int8 and int16).

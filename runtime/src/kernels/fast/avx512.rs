@@ -88,3 +88,19 @@ pub(super) unsafe fn depthwise_packed<A: Act, B: Act>(
     // SAFETY: AVX-512F/BW/VNNI by this function's contract, and this is such an entry.
     unsafe { super::depthwise_avx512::depthwise(i, s, x, wt, q, oq, out) }
 }
+
+/// # Safety
+/// The CPU must have AVX-512F/BW/VNNI and AVX2 (the caller holds an [`Avx512`]).
+#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vnni")]
+pub(super) unsafe fn conv_vnni<A: Act, B: Act>(
+    i: Avx512,
+    s: &ConvShape,
+    x: &[A],
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) -> bool {
+    // SAFETY: AVX-512F/BW/VNNI by this function's contract, and this is such an entry.
+    unsafe { super::vnni::conv(i, s, x, wt, q, oq, out) }
+}

@@ -11,7 +11,9 @@
 //! Conv1d among them, and the choice of strategy), `packed.rs` (x86_64: dense convolutions
 //! against weights prepared in channels-in-lanes order; `strip.rs`, its stem by input
 //! rows), `depthwise_x86.rs` (AVX2 against taps prepared in pairs; `depthwise_avx512.rs`,
-//! two taps of 16 channels per `vpdpwssd`), `pointwise.rs`, `depthwise.rs` (on the
+//! two taps of 16 channels per `vpdpwssd`), `vnni.rs` (AVX-512 VNNI: the fully connected
+//! layers and the Conv1d, unsigned activation bytes by `vpdpbusd` against int8 weights
+//! prepared 16 channels side by side), `pointwise.rs`, `depthwise.rs` (on the
 //! Cortex-M4 by tap pairs, `dot/arm_dw_pairs.rs`), `fc.rs`, `add.rs`, `lut.rs` (the int16
 //! table lookup by word loads, the Cortex-M4's int8 one four a word; `lut_x86.rs`, by
 //! gathers);
@@ -46,6 +48,8 @@ mod pointwise;
 mod rows;
 #[cfg(target_arch = "x86_64")]
 mod strip;
+#[cfg(target_arch = "x86_64")]
+mod vnni;
 
 #[cfg(reins_arm_dsp)]
 use super::dot::ArmDsp;
@@ -194,7 +198,20 @@ impl Fast {
         oq: &OutQuant,
         out: &mut [B],
     ) {
-        let n = prepared_len(s, false);
+        #[cfg(target_arch = "x86_64")]
+        let n = packed::entries(s);
+        #[cfg(not(target_arch = "x86_64"))]
+        let n = 0;
+        #[cfg(target_arch = "x86_64")]
+        if let Token::Avx512(i) = self.0 {
+            // The VNNI layout follows the packed one (`prepare`).
+            let v = wt.get(n..).unwrap_or(&[]);
+            // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+            // AVX-512F/BW/VNNI and AVX2: this CPU has them.
+            if vnni::entries(s) > 0 && unsafe { avx512::conv_vnni(i, s, x, v, q, oq, out) } {
+                return;
+            }
+        }
         if n == 0 || wt.len() < n {
             return self.conv(s, x, w, q, oq, out);
         }
@@ -318,6 +335,35 @@ impl Fast {
             #[cfg(reins_arm_dsp)]
             Token::ArmDsp(i) => fc::fc(i, n, cout, x, w, q, oq, out),
         }
+    }
+
+    /// [`Fast::fc`] with the weights also prepared by [`prepare_fc`] (`wt`,
+    /// [`prepared_fc_len`] entries): AVX-512 VNNI runs them 16 channels a `vpdpbusd`
+    /// (`vnni.rs`), the other paths (and a `wt` too short) the file's rows `w`. Same bits.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fc_prepared<A: Act, B: Act>(
+        self,
+        n: usize,
+        cout: usize,
+        x: &[A],
+        w: &[i8],
+        wt: &[i16],
+        q: &ChannelQuant<'_>,
+        oq: &OutQuant,
+        out: &mut [B],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if let Token::Avx512(i) = self.0 {
+            let s = fc_shape(n, cout);
+            // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+            // AVX-512F/BW/VNNI and AVX2: this CPU has them.
+            if vnni::entries(&s) > 0 && unsafe { avx512::conv_vnni(i, &s, x, wt, q, oq, out) } {
+                return;
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = wt;
+        self.fc(n, cout, x, w, q, oq, out)
     }
 
     /// Fully connected, int32 output. Same contract and bits as
@@ -446,7 +492,7 @@ pub fn prepared_len(s: &ConvShape, depthwise: bool) -> usize {
     #[cfg(target_arch = "x86_64")]
     return match depthwise {
         true => depthwise_x86::entries(s),
-        false => packed::entries(s),
+        false => packed::entries(s) + vnni_len(s),
     };
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -455,13 +501,73 @@ pub fn prepared_len(s: &ConvShape, depthwise: bool) -> usize {
     }
 }
 
+/// The VNNI layout's entries for the dense layer `s` (`vnni.rs`), where this CPU has
+/// AVX-512 VNNI: prepared for that path only, so other CPUs' arenas do not hold them.
+#[cfg(target_arch = "x86_64")]
+fn vnni_len(s: &ConvShape) -> usize {
+    match Avx512::new() {
+        Some(_) => vnni::entries(s),
+        None => 0,
+    }
+}
+
+/// A fully connected layer as the one-row, one-column convolution it is (`[1, n]` to
+/// `[1, cout]`).
+#[cfg(target_arch = "x86_64")]
+fn fc_shape(n: usize, cout: usize) -> ConvShape {
+    ConvShape {
+        h: 1,
+        w: 1,
+        cin: n,
+        ho: 1,
+        wo: 1,
+        cout,
+        kh: 1,
+        kw: 1,
+        stride: 1,
+        pad_h: 0,
+        pad_w: 0,
+    }
+}
+
+/// The i16 entries [`prepare_fc`] writes for a fully connected layer of `n` inputs and
+/// `cout` outputs: on x86_64 with AVX-512 VNNI its weights 16 channels side by side
+/// (`vnni.rs`); 0 elsewhere (the kernels read the file's rows).
+pub fn prepared_fc_len(n: usize, cout: usize) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    return vnni_len(&fc_shape(n, cout));
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (n, cout);
+        0
+    }
+}
+
+/// Writes the prepared weights of a fully connected layer (the file's rows `w`,
+/// `[cout][n]`) into `out` ([`prepared_fc_len`] entries), for [`Fast::fc_prepared`].
+pub fn prepare_fc(n: usize, cout: usize, w: &[i8], out: &mut [i16]) {
+    #[cfg(target_arch = "x86_64")]
+    if vnni_len(&fc_shape(n, cout)) > 0 {
+        vnni::prepare(&fc_shape(n, cout), w, out);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (n, cout, w, out);
+}
+
 /// Writes the prepared weights of the convolution `s` (the file's weights `w`) into `out`
 /// ([`prepared_len`] entries), for [`Fast::conv_prepared`] and [`Fast::depthwise_prepared`].
 pub fn prepare(s: &ConvShape, depthwise: bool, w: &[i8], out: &mut [i16]) {
     #[cfg(target_arch = "x86_64")]
     match depthwise {
         true => depthwise_x86::prepare(s, w, out),
-        false => packed::prepare(s, w, out),
+        false => {
+            let n = packed::entries(s);
+            packed::prepare(s, w, &mut out[..n]);
+            let m = vnni_len(s);
+            if m > 0 {
+                vnni::prepare(s, w, &mut out[n..n + m]);
+            }
+        }
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (s, depthwise, w, out);

@@ -1,0 +1,324 @@
+//! AVX-512 VNNI dense layers with few output rows (the fully connected layers: one; the
+//! temporal Conv1d: one per output step) by `vpdpbusd`, unsigned activation bytes against
+//! signed weight bytes, 64 multiply-adds an instruction, on weights prepared once
+//! ([`prepare`]) with 16 output channels side by side: block `b`, input group `g` is 64
+//! bytes, `w[16 b + j][4 g + i]` at byte `4 j + i`, the order `vpdpbusd` reads them in
+//! (channel `j`'s four inputs in dword `j`). A broadcast of four activation bytes then feeds
+//! 16 channels at once, and no sum is ever reduced across lanes; the file's rows, by
+//! contrast, need a horizontal sum per channel and their int8 widened per use.
+//!
+//! Activations become unsigned bytes by flipping their sign bit: an int8 code `x` gives
+//! `u = x + 128` and `Σ (x - zp) w = Σ u w - (128 + zp) Σ w`; an int16 one (zero point 0)
+//! `u = x + 32768 = 256 h + l` in two byte planes, `Σ x w = Σ l w + 256 Σ h w - 32768 Σ w`.
+//! The per-channel `Σ w` is prepared with the weights; every sum is exact in wrapping i32
+//! (`dot`'s contract), so the results are the reference's bits.
+//!
+//! A layer qualifies where each output row's receptive field is one run of its input: a
+//! one-column window over a one-column input ([`takes`]: Conv1d's `[T, C]`, a fully
+//! connected layer as `[1, n]`). Padding rows hold the zero point, whose terms the
+//! correction cancels, as the reference's skipped taps add nothing.
+
+use super::rows::load_bias;
+use super::Avx512;
+use crate::kernels::requant::{ChannelParams, BLOCK};
+use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
+use core::arch::x86_64::*;
+use core::mem::MaybeUninit;
+
+/// Bytes of each activation plane (on the stack): the padded input, whole groups of four.
+const PLANE: usize = 4096;
+/// Most output channels (the sums of up to three rows on the stack).
+const COUT: usize = 1024;
+
+/// Whether [`conv`] takes `s`: a one-column window over a one-column input whose padded
+/// input fits a plane, at most [`COUT`] channels.
+pub fn takes(s: &ConvShape) -> bool {
+    s.w == 1
+        && s.wo == 1
+        && s.kw == 1
+        && s.pad_w == 0
+        && s.stride > 0
+        && s.ho > 0
+        && s.kh > 0
+        && s.cin > 0
+        && (1..=COUT).contains(&s.cout)
+        && padded_rows(s) * s.cin + 4 <= PLANE
+}
+
+/// Rows of the padded input the windows reach.
+fn padded_rows(s: &ConvShape) -> usize {
+    (s.ho - 1) * s.stride + s.kh
+}
+
+/// Groups of four inputs in a field, and blocks of 16 channels.
+fn groups(s: &ConvShape) -> usize {
+    (s.kh * s.cin).div_ceil(4)
+}
+fn blocks(s: &ConvShape) -> usize {
+    s.cout.div_ceil(16)
+}
+
+/// The i16 entries [`prepare`] writes for `s` (0 where [`conv`] does not take it): each
+/// block's 16 weight sums (i32), then the weights, block by block, group by group.
+pub fn entries(s: &ConvShape) -> usize {
+    match takes(s) {
+        true => blocks(s) * (32 + 32 * groups(s)),
+        false => 0,
+    }
+}
+
+/// The weights of `s` (rows `w`, `[cout][kh][cin]`) prepared into `out` ([`entries`]
+/// long), zeros past the field and the channels.
+pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
+    let n = entries(s);
+    if n == 0 {
+        return;
+    }
+    let out = &mut out[..n];
+    out.fill(0);
+    // SAFETY: the bytes of `out` (initialised i16, any bit pattern valid for u8 and back).
+    let bytes = unsafe { core::slice::from_raw_parts_mut(out.as_mut_ptr() as *mut u8, 2 * n) };
+    let (field, g) = (s.kh * s.cin, groups(s));
+    let (sums, wb) = bytes.split_at_mut(64 * blocks(s));
+    for co in 0..s.cout {
+        let row = &w[co * field..][..field];
+        let sum: i32 = row.iter().map(|&v| v as i32).sum();
+        sums[4 * co..4 * co + 4].copy_from_slice(&sum.to_le_bytes());
+        let (b, j) = (co / 16, co % 16);
+        for (f, &v) in row.iter().enumerate() {
+            wb[(b * g + f / 4) * 64 + 4 * j + f % 4] = v as u8;
+        }
+    }
+}
+
+/// The layer `s` on its prepared weights `wt`, or `false` (nothing written) for a shape or
+/// input it does not take (an int16 zero point other than 0).
+///
+/// # Safety
+/// The CPU must have AVX-512F/BW/VNNI (the caller holds an [`Avx512`]); call it from an
+/// entry compiled with them.
+#[inline(always)]
+pub(super) unsafe fn conv<A: Act, B: Act>(
+    isa: Avx512,
+    s: &ConvShape,
+    x: &[A],
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) -> bool {
+    let wide = A::as_i16(x).is_some();
+    if !takes(s)
+        || wt.len() < entries(s)
+        || (wide && oq.in_zp != 0)
+        || x.len() < s.in_len()
+        || out.len() < s.out_len()
+        || !q.covers(s.cout)
+    {
+        return false;
+    }
+    let (g, nb) = (groups(s), blocks(s));
+    // SAFETY: the prepared entries' bytes, as `prepare` wrote them (checked long enough).
+    let wb = unsafe { core::slice::from_raw_parts(wt.as_ptr() as *const u8, 2 * entries(s)) };
+    let (sums, wb) = wb.split_at(64 * nb);
+    let mut lo = MaybeUninit::<[u8; PLANE]>::uninit();
+    let mut hi = MaybeUninit::<[u8; PLANE]>::uninit();
+    let len = padded_rows(s) * s.cin + 4;
+    // SAFETY: `len <= PLANE` (`takes`); `planes` writes all `len` bytes of each plane.
+    let (lo, hi) = unsafe {
+        let lo = core::slice::from_raw_parts_mut(lo.as_mut_ptr() as *mut u8, len);
+        let hi = core::slice::from_raw_parts_mut(hi.as_mut_ptr() as *mut u8, len);
+        planes(s, x, oq.in_zp, lo, hi);
+        (&*lo, &*hi)
+    };
+    // Each channel's bias with the sign flip's correction.
+    let mut base = [0i32; COUT + 16];
+    load_bias(q, 0, &mut base[..s.cout]);
+    let flip = match wide {
+        true => 32768i32,
+        false => 128i32.wrapping_add(oq.in_zp),
+    };
+    for (c, b) in base[..s.cout].iter_mut().enumerate() {
+        let sum = i32::from_le_bytes([
+            sums[4 * c],
+            sums[4 * c + 1],
+            sums[4 * c + 2],
+            sums[4 * c + 3],
+        ]);
+        *b = b.wrapping_sub(flip.wrapping_mul(sum));
+    }
+    let mut rq = ChannelParams::new();
+    let mut acc = [[0i32; COUT + 16]; 3];
+    let row_step = s.stride * s.cin;
+    let p = Planes {
+        lo: lo.as_ptr(),
+        hi: hi.as_ptr(),
+        step: row_step,
+        groups: g,
+        w: wb.as_ptr(),
+        base: &base,
+    };
+    let mut r = 0;
+    while r < s.ho {
+        let n = (s.ho - r).min(3);
+        let at = r * row_step;
+        // SAFETY: AVX-512 VNNI by the contract; rows `r..r + n` read `4 g` bytes from
+        // `at + k row_step` (`k < n`), inside the `len` written plane bytes (the last row's
+        // field ends at `padded_rows * cin`, at most 3 bytes short of the groups' end); the
+        // weights `64 g nb` bytes of `wb`.
+        unsafe {
+            match (n, wide) {
+                (1, false) => rows::<1, 1>(&p, at, nb, &mut acc),
+                (1, true) => rows::<1, 2>(&p, at, nb, &mut acc),
+                (2, false) => rows::<2, 1>(&p, at, nb, &mut acc),
+                (2, true) => rows::<2, 2>(&p, at, nb, &mut acc),
+                (_, false) => rows::<3, 1>(&p, at, nb, &mut acc),
+                (_, true) => rows::<3, 2>(&p, at, nb, &mut acc),
+            }
+        }
+        for (k, a) in acc.iter().enumerate().take(n) {
+            let o = &mut out[(r + k) * s.cout..][..s.cout];
+            for c0 in (0..s.cout).step_by(BLOCK) {
+                let nc = (s.cout - c0).min(BLOCK);
+                rq.apply(isa, q, c0, s.cout, &a[c0..c0 + nc], oq, &mut o[c0..]);
+            }
+        }
+        r += n;
+    }
+    true
+}
+
+/// Writes the padded input of `s` as unsigned bytes: int8 `x + 128` into `lo`; int16
+/// `x + 32768` split into `lo` (low bytes) and `hi` (high); padding rows and the last
+/// bytes (past the input, at most a group's three) the zero point's.
+#[inline(always)]
+fn planes<A: Act>(s: &ConvShape, x: &[A], zp: i32, lo: &mut [u8], hi: &mut [u8]) {
+    let wide = A::as_i16(x).is_some();
+    let u = |v: i32| match wide {
+        true => (v as u16 ^ 0x8000) as u32,
+        false => (v as u8 ^ 0x80) as u32,
+    };
+    let (zl, zh) = (u(zp) as u8, (u(zp) >> 8) as u8);
+    // Both planes written whole (an int8 input's `hi` is never read but is handed out).
+    lo.fill(zl);
+    hi.fill(zh);
+    let rows = padded_rows(s);
+    let (first, last) = (s.pad_h.min(rows), (s.pad_h + s.h).min(rows));
+    if first >= last {
+        return;
+    }
+    let src = &x[(first - s.pad_h) * s.cin..(last - s.pad_h) * s.cin];
+    let at = first * s.cin;
+    let (l, h) = (&mut lo[at..at + src.len()], &mut hi[at..at + src.len()]);
+    if let Some(x16) = A::as_i16(src) {
+        for ((l, h), v) in l.iter_mut().zip(h.iter_mut()).zip(x16) {
+            let u = *v as u16 ^ 0x8000;
+            (*l, *h) = (u as u8, (u >> 8) as u8);
+        }
+    } else if let Some(x8) = A::as_i8(src) {
+        for (l, v) in l.iter_mut().zip(x8) {
+            *l = *v as u8 ^ 0x80;
+        }
+    }
+}
+
+/// What [`rows`] reads: the planes, the bytes between output rows' fields, the groups of
+/// a field, the prepared weights and the corrected biases.
+struct Planes<'a> {
+    lo: *const u8,
+    hi: *const u8,
+    step: usize,
+    groups: usize,
+    w: *const u8,
+    base: &'a [i32; COUT + 16],
+}
+
+/// The sums of `R` output rows (fields at `at + k step` in the planes; `P` planes) over all
+/// `nb` blocks into `acc[k]`: blocks in sweeps of as many as the registers hold.
+///
+/// # Safety
+/// AVX-512F/BW/VNNI; the reads in range as [`conv`] states.
+#[inline(always)]
+unsafe fn rows<const R: usize, const P: usize>(
+    p: &Planes<'_>,
+    at: usize,
+    nb: usize,
+    acc: &mut [[i32; COUT + 16]; 3],
+) {
+    let mut b = 0;
+    // SAFETY: as the caller states.
+    unsafe {
+        if R * P <= 3 {
+            while b + 8 <= nb {
+                sweep::<R, P, 8>(p, at, b, acc);
+                b += 8;
+            }
+        }
+        while b + 4 <= nb {
+            sweep::<R, P, 4>(p, at, b, acc);
+            b += 4;
+        }
+        while b + 2 <= nb {
+            sweep::<R, P, 2>(p, at, b, acc);
+            b += 2;
+        }
+        while b < nb {
+            sweep::<R, P, 1>(p, at, b, acc);
+            b += 1;
+        }
+    }
+}
+
+/// Blocks `b0..b0 + NB` of `R` rows over the whole field, the sums in registers (`R P NB`
+/// of them), then combined with the corrected biases into `acc`.
+///
+/// # Safety
+/// As [`rows`]; `b0 + NB <= nb`.
+#[inline(always)]
+// The register tile is indexed `[row][plane][block]` across three arrays at once.
+#[allow(clippy::needless_range_loop)]
+unsafe fn sweep<const R: usize, const P: usize, const NB: usize>(
+    p: &Planes<'_>,
+    at: usize,
+    b0: usize,
+    acc: &mut [[i32; COUT + 16]; 3],
+) {
+    // SAFETY: as the caller states: group `g` of row `k` is 4 bytes at `at + k step + 4 g`
+    // of each plane, the weights of block `b`, group `g` 64 bytes at `(b g_n + g) 64`.
+    unsafe {
+        let mut s = [[[_mm512_setzero_si512(); NB]; P]; R];
+        let planes = [p.lo, p.hi];
+        let bstride = 64 * p.groups;
+        let w0 = p.w.add(b0 * bstride);
+        for g in 0..p.groups {
+            let mut x = [[_mm512_setzero_si512(); P]; R];
+            for (k, xk) in x.iter_mut().enumerate() {
+                for (pl, v) in xk.iter_mut().enumerate() {
+                    let src = planes[pl].add(at + k * p.step + 4 * g) as *const i32;
+                    *v = _mm512_set1_epi32(src.read_unaligned());
+                }
+            }
+            for b in 0..NB {
+                let w = _mm512_loadu_si512(w0.add(b * bstride + 64 * g) as *const _);
+                for k in 0..R {
+                    for pl in 0..P {
+                        s[k][pl][b] = _mm512_dpbusd_epi32(s[k][pl][b], x[k][pl], w);
+                    }
+                }
+            }
+        }
+        for (k, sk) in s.iter().enumerate() {
+            for b in 0..NB {
+                let c = 16 * (b0 + b);
+                let mut v = _mm512_add_epi32(
+                    sk[0][b],
+                    _mm512_loadu_si512(p.base.as_ptr().add(c) as *const _),
+                );
+                if P == 2 {
+                    v = _mm512_add_epi32(v, _mm512_slli_epi32(sk[P - 1][b], 8));
+                }
+                _mm512_storeu_si512(acc[k].as_mut_ptr().add(c) as *mut _, v);
+            }
+        }
+    }
+}
