@@ -456,6 +456,7 @@ same_bits! {
     depthwise_i16_to_i8_prepared: conv_case(true, false) => |c, k| run_conv_prepared::<i16, i8>(&c, true, k);
     conv2d_i16_wide_prepared: wide_conv_case() => |c, k| run_conv_prepared::<i16, i16>(&c, false, k);
     conv2d_i8_to_i16_wide_prepared: wide_conv_case() => |c, k| run_conv_prepared::<i8, i16>(&c, false, k);
+    conv2d_wide_prepared: wide_conv_case() => |c, k| run_conv_prepared::<i8, i8>(&c, false, k);
     conv1d_prepared: conv_case(false, true) => |c, k| run_conv_prepared::<i8, i8>(&c, false, k);
     conv1d_i16_to_i8_prepared: conv_case(false, true) => |c, k| run_conv_prepared::<i16, i8>(&c, false, k);
     conv1d_i16_wide_prepared: wide_conv1d_case() => |c, k| run_conv_prepared::<i16, i16>(&c, false, k);
@@ -466,8 +467,8 @@ same_bits! {
 }
 
 /// On x86_64 the shapes of the paper network's stem, pointwise and depthwise layers are
-/// prepared (so a `Policy` runs the prepared kernels on them); on the portable path nothing
-/// is. (The Cortex-M4 prepares the stem alone, as int16 rows; the embedded check runs it.)
+/// prepared (so a `Policy` runs the prepared kernels on them), and with AVX-512 VNNI its
+/// Conv1d and fully connected layers; on the portable path nothing is. (The Cortex-M4 prepares the stem alone, as int16 rows; the embedded check runs it.)
 #[test]
 fn which_paper_layers_are_prepared() {
     let shape = |h: usize, cin: usize, cout: usize, k: usize, stride: usize| ConvShape {
@@ -490,18 +491,26 @@ fn which_paper_layers_are_prepared() {
     // Stem: its kernel rows (9 values) padded to 10, 15 input pairs x 16 channels x 2;
     // pointwise 120 x 48 x 2; depthwise 5 tap pairs x 96 channels x 2.
     let expect = |n: usize| if x86 { n } else { 0 };
-    assert_eq!(fast::prepared_len(&stem, false), expect(15 * 16 * 2));
-    assert_eq!(fast::prepared_len(&pointwise, false), expect(120 * 48 * 2));
-    assert_eq!(fast::prepared_len(&dw, true), expect(5 * 96 * 2));
-    // A receptive field past the kernel's patch is not prepared.
-    assert_eq!(fast::prepared_len(&shape(4, 300, 8, 3, 1), false), 0);
-    // The temporal Conv1d (4 x 512 -> 3 x 128, k = 2) and the encoder's 1280 -> 512 fully
-    // connected layer, where the CPU has AVX-512 VNNI: 16 channels side by side (the
-    // blocks' sums as i32, then 64 bytes a block and group of four inputs).
+    // With AVX-512 VNNI each also 16 channels side by side in groups of four inputs (per
+    // kernel row: the stem's 9 bytes in 3 groups): the blocks' sums and 64 bytes a block and
+    // group.
     let vnni = |blocks: usize, groups: usize| match KernelPath::Avx512Vnni.is_available() {
         true => blocks * (32 + 32 * groups),
         false => 0,
     };
+    assert_eq!(
+        fast::prepared_len(&stem, false),
+        expect(15 * 16 * 2 + vnni(1, 9))
+    );
+    assert_eq!(
+        fast::prepared_len(&pointwise, false),
+        expect(120 * 48 * 2 + vnni(3, 60))
+    );
+    assert_eq!(fast::prepared_len(&dw, true), expect(5 * 96 * 2));
+    // A receptive field past the kernel's patch is not prepared.
+    assert_eq!(fast::prepared_len(&shape(4, 300, 8, 3, 1), false), 0);
+    // The temporal Conv1d (4 x 512 -> 3 x 128, k = 2) and the encoder's 1280 -> 512 fully
+    // connected layer: in that layout only.
     let conv1d = ConvShape {
         h: 4,
         w: 1,

@@ -52,15 +52,16 @@ fn the_paper_file_prepares_the_bytes_the_docs_state() {
     let prepared = Policy::prepared_bytes(&file).unwrap();
     // On x86_64: pointwise layers 66,304 entries, the stem 480 (kernel rows padded from 9 to
     // 10), the short Conv1d 32,768 as int16 input pairs (the long one's field of 1,024 has
-    // none), depthwise 8,000. With AVX-512 VNNI also both Conv1d layers and every fully
-    // connected one with an activation output 16 channels side by side: 455,808 (the 1280 ->
-    // 512 layer 328,704: 32 blocks of 16 sums and 320 groups of 4 inputs x 64 bytes). 2 bytes
-    // each and one of slack.
+    // none), depthwise 8,000. With AVX-512 VNNI also every dense layer 16 channels side by
+    // side in groups of four inputs (the int8 kernels' layout): both Conv1d layers and every
+    // fully connected one with an activation output 455,808 (the 1280 -> 512 layer 328,704:
+    // 32 blocks of 16 sums and 320 groups x 64 bytes), the stem and the pointwise layers
+    // 35,648. 2 bytes each and one of slack.
     let expected = match (
         cfg!(target_arch = "x86_64"),
         KernelPath::Avx512Vnni.is_available(),
     ) {
-        (true, true) => 1 + 2 * (107_552 + 455_808),
+        (true, true) => 1 + 2 * (107_552 + 455_808 + 35_648),
         (true, false) => 1 + 2 * 107_552,
         (false, _) => 0,
     };

@@ -102,5 +102,8 @@ pub(super) unsafe fn conv_vnni<A: Act, B: Act>(
     out: &mut [B],
 ) -> bool {
     // SAFETY: AVX-512F/BW/VNNI by this function's contract, and this is such an entry.
-    unsafe { super::vnni::conv(i, s, x, wt, q, oq, out) }
+    unsafe {
+        super::vnni::conv(i, s, x, wt, q, oq, out)
+            || super::vnni_window::conv(i, s, x, wt, q, oq, out)
+    }
 }

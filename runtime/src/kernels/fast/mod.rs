@@ -50,6 +50,8 @@ mod rows;
 mod strip;
 #[cfg(target_arch = "x86_64")]
 mod vnni;
+#[cfg(target_arch = "x86_64")]
+mod vnni_window;
 
 #[cfg(reins_arm_dsp)]
 use super::dot::ArmDsp;

@@ -28,7 +28,7 @@ use core::mem::MaybeUninit;
 /// Bytes of each activation plane (on the stack): the padded input, whole groups of four.
 const PLANE: usize = 4096;
 /// Most output channels (the sums of up to three rows on the stack).
-const COUT: usize = 1024;
+pub(super) const COUT: usize = 1024;
 
 /// Whether [`conv`] takes `s`: a one-column window over a one-column input whose padded
 /// input fits a plane, at most [`COUT`] channels.
@@ -46,29 +46,38 @@ pub fn takes(s: &ConvShape) -> bool {
 }
 
 /// Rows of the padded input the windows reach.
-fn padded_rows(s: &ConvShape) -> usize {
+pub(super) fn padded_rows(s: &ConvShape) -> usize {
     (s.ho - 1) * s.stride + s.kh
 }
 
-/// Groups of four inputs in a field, and blocks of 16 channels.
-fn groups(s: &ConvShape) -> usize {
-    (s.kh * s.cin).div_ceil(4)
+/// Groups of four inputs in a field: one run of the field for [`takes`]' layers, else per
+/// kernel row (`kh` runs of `ceil(kw cin / 4)`: each row is a run of the padded input,
+/// `vnni_window.rs`); and blocks of 16 channels.
+pub(super) fn groups(s: &ConvShape) -> usize {
+    match takes(s) {
+        true => (s.kh * s.cin).div_ceil(4),
+        false => s.kh * row_groups(s),
+    }
 }
-fn blocks(s: &ConvShape) -> usize {
+pub(super) fn row_groups(s: &ConvShape) -> usize {
+    (s.kw * s.cin).div_ceil(4)
+}
+pub(super) fn blocks(s: &ConvShape) -> usize {
     s.cout.div_ceil(16)
 }
 
-/// The i16 entries [`prepare`] writes for `s` (0 where [`conv`] does not take it): each
-/// block's 16 weight sums (i32), then the weights, block by block, group by group.
+/// The i16 entries [`prepare`] writes for `s` (0 where neither [`conv`] nor
+/// `vnni_window::conv` takes it): each block's 16 weight sums (i32), then the weights,
+/// block by block, group by group.
 pub fn entries(s: &ConvShape) -> usize {
-    match takes(s) {
+    match takes(s) || super::vnni_window::takes(s) {
         true => blocks(s) * (32 + 32 * groups(s)),
         false => 0,
     }
 }
 
-/// The weights of `s` (rows `w`, `[cout][kh][cin]`) prepared into `out` ([`entries`]
-/// long), zeros past the field and the channels.
+/// The weights of `s` (rows `w`, `[cout][kh][kw][cin]`) prepared into `out` ([`entries`]
+/// long), zeros past each group's inputs and the channels.
 pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
     let n = entries(s);
     if n == 0 {
@@ -78,7 +87,17 @@ pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
     out.fill(0);
     // SAFETY: the bytes of `out` (initialised i16, any bit pattern valid for u8 and back).
     let bytes = unsafe { core::slice::from_raw_parts_mut(out.as_mut_ptr() as *mut u8, 2 * n) };
-    let (field, g) = (s.kh * s.cin, groups(s));
+    let (span, g) = (s.kw * s.cin, groups(s));
+    let field = s.kh * span;
+    let whole = takes(s);
+    // Input `f` of the field: its group and its byte in the group.
+    let at = |f: usize| match whole {
+        true => (f / 4, f % 4),
+        false => {
+            let (ky, i) = (f / span, f % span);
+            (ky * row_groups(s) + i / 4, i % 4)
+        }
+    };
     let (sums, wb) = bytes.split_at_mut(64 * blocks(s));
     for co in 0..s.cout {
         let row = &w[co * field..][..field];
@@ -86,8 +105,20 @@ pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
         sums[4 * co..4 * co + 4].copy_from_slice(&sum.to_le_bytes());
         let (b, j) = (co / 16, co % 16);
         for (f, &v) in row.iter().enumerate() {
-            wb[(b * g + f / 4) * 64 + 4 * j + f % 4] = v as u8;
+            let (gi, i) = at(f);
+            wb[(b * g + gi) * 64 + 4 * j + i] = v as u8;
         }
+    }
+}
+
+/// Each channel's bias with the sign flip's correction, `bias - flip Σ w` (`flip` 32768 for
+/// int16 inputs, `128 + zp` for int8), from the prepared sums `sums`.
+pub(super) fn corrected_biases(q: &ChannelQuant<'_>, sums: &[u8], flip: i32, base: &mut [i32]) {
+    load_bias(q, 0, base);
+    for (c, b) in base.iter_mut().enumerate() {
+        let s = &sums[4 * c..4 * c + 4];
+        let sum = i32::from_le_bytes([s[0], s[1], s[2], s[3]]);
+        *b = b.wrapping_sub(flip.wrapping_mul(sum));
     }
 }
 
@@ -131,22 +162,12 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
         planes(s, x, oq.in_zp, lo, hi);
         (&*lo, &*hi)
     };
-    // Each channel's bias with the sign flip's correction.
     let mut base = [0i32; COUT + 16];
-    load_bias(q, 0, &mut base[..s.cout]);
     let flip = match wide {
         true => 32768i32,
         false => 128i32.wrapping_add(oq.in_zp),
     };
-    for (c, b) in base[..s.cout].iter_mut().enumerate() {
-        let sum = i32::from_le_bytes([
-            sums[4 * c],
-            sums[4 * c + 1],
-            sums[4 * c + 2],
-            sums[4 * c + 3],
-        ]);
-        *b = b.wrapping_sub(flip.wrapping_mul(sum));
-    }
+    corrected_biases(q, sums, flip, &mut base[..s.cout]);
     let mut rq = ChannelParams::new();
     let mut acc = [[0i32; COUT + 16]; 3];
     let row_step = s.stride * s.cin;

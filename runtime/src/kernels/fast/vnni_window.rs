@@ -1,0 +1,207 @@
+//! AVX-512 VNNI dense convolutions on int8 activations (the stem on the frame, every dense
+//! layer of an int8 policy): `vpdpbusd` of four activation bytes, broadcast, against 16
+//! channels' weights (`vnni.rs`'s layout, grouped per kernel row), 16 output pixels of a
+//! row at a time with their sums in 16 registers. The input is first written once as a
+//! plane of unsigned bytes (`x + 128`) padded on every side with the zero point's, so each
+//! pixel's kernel row is one run of the plane: a group of four is a 4-byte load at a fixed
+//! offset from the pixel (no patches, no borders). A row's last group may read up to three
+//! bytes past the row (the next pixel's or the plane's slack), which meet zero weights.
+//!
+//! `Σ (x - zp) w = Σ u w - (128 + zp) Σ w` exactly in wrapping i32, the correction folded
+//! into the biases once per call (`vnni::corrected_biases`), and the padding, `u(zp)`,
+//! cancels: the reference's bits.
+
+use super::vnni::{blocks, corrected_biases, groups, row_groups, COUT};
+use super::Avx512;
+use crate::kernels::dot::transposed::ROW;
+use crate::kernels::requant::{ChannelParams, BLOCK};
+use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
+use core::arch::x86_64::*;
+use core::mem::MaybeUninit;
+
+/// Bytes of the padded input plane (on the stack): the paper's stem (66 x 66 x 3) fits.
+const PLANE: usize = 16 * 1024;
+/// Most groups of four in a field (the group offsets on the stack).
+const GROUPS: usize = 256;
+/// Output pixels a sweep sums together (one register each).
+const PX: usize = 16;
+
+/// Rows and columns of the padded input the windows reach.
+fn padded(s: &ConvShape) -> (usize, usize) {
+    ((s.ho - 1) * s.stride + s.kh, (s.wo - 1) * s.stride + s.kw)
+}
+
+/// Whether [`conv`] takes `s` (with int8 activations): a dense window whose padded input
+/// fits the plane, at most [`GROUPS`] groups and [`COUT`] channels; not a one-column layer
+/// (`vnni::conv` takes those).
+pub fn takes(s: &ConvShape) -> bool {
+    if s.ho == 0 || s.wo == 0 || s.kh == 0 || s.kw == 0 || s.cin == 0 || s.stride == 0 {
+        return false;
+    }
+    let (hp, wp) = padded(s);
+    !super::vnni::takes(s)
+        && (1..=COUT).contains(&s.cout)
+        && s.kh * row_groups(s) <= GROUPS
+        && hp * wp * s.cin + 4 <= PLANE
+}
+
+/// The convolution `s` on its prepared weights `wt` (`vnni::prepare`'s), or `false`
+/// (nothing written) for int16 activations or a shape it does not take.
+///
+/// # Safety
+/// The CPU must have AVX-512F/BW/VNNI (the caller holds an [`Avx512`]); call it from an
+/// entry compiled with them.
+#[inline(always)]
+pub(super) unsafe fn conv<A: Act, B: Act>(
+    isa: Avx512,
+    s: &ConvShape,
+    x: &[A],
+    wt: &[i16],
+    q: &ChannelQuant<'_>,
+    oq: &OutQuant,
+    out: &mut [B],
+) -> bool {
+    let n = super::vnni::entries(s);
+    let Some(x8) = A::as_i8(x) else { return false };
+    if !takes(s)
+        || n == 0
+        || wt.len() < n
+        || x8.len() < s.in_len()
+        || out.len() < s.out_len()
+        || !q.covers(s.cout)
+    {
+        return false;
+    }
+    let (hp, wp) = padded(s);
+    let (g, nb) = (groups(s), blocks(s));
+    // SAFETY: the prepared entries' bytes, as `vnni::prepare` wrote them (checked long
+    // enough).
+    let wb = unsafe { core::slice::from_raw_parts(wt.as_ptr() as *const u8, 2 * n) };
+    let (sums, wb) = wb.split_at(64 * nb);
+    let mut plane = MaybeUninit::<[u8; PLANE]>::uninit();
+    let len = hp * wp * s.cin + 4;
+    // SAFETY: `len <= PLANE` (`takes`); `fill` writes all `len` bytes.
+    let plane = unsafe {
+        let p = core::slice::from_raw_parts_mut(plane.as_mut_ptr() as *mut u8, len);
+        fill(s, x8, oq.in_zp, wp, p);
+        &*p
+    };
+    let mut base = [0i32; COUT + 16];
+    corrected_biases(q, sums, 128i32.wrapping_add(oq.in_zp), &mut base[..s.cout]);
+    // Group `(ky, j)`'s offset from its pixel's first byte.
+    let mut offs = [0usize; GROUPS];
+    let rg = row_groups(s);
+    for (k, o) in offs.iter_mut().enumerate().take(g) {
+        *o = (k / rg) * wp * s.cin + 4 * (k % rg);
+    }
+    let t = Tile {
+        offs: &offs[..g],
+        step: s.stride * s.cin,
+        wstride: 64 * g,
+    };
+    let mut rq = ChannelParams::new();
+    let mut acc = [[0i32; ROW]; PX];
+    for c0 in (0..s.cout).step_by(BLOCK) {
+        let nc = (s.cout - c0).min(BLOCK);
+        for oy in 0..s.ho {
+            let mut ox = 0;
+            while ox < s.wo {
+                let n = (s.wo - ox).min(PX);
+                let at = (oy * s.stride * wp + ox * s.stride) * s.cin;
+                for b in c0 / 16..(c0 + nc).div_ceil(16) {
+                    let (w, bias) = (&wb[b * t.wstride..], &base[16 * b..16 * b + 16]);
+                    let col = 16 * b - c0;
+                    // SAFETY: AVX-512 VNNI by the contract; pixel `ox + r`'s groups read 4
+                    // bytes at `at + r step + offs[k]`, at most its window's last row's
+                    // start plus `4 rg <= kw cin + 3`, inside the `len` plane bytes; the
+                    // weights `64 g` bytes of block `b`.
+                    unsafe {
+                        let p = plane.as_ptr().add(at);
+                        let mut r = 0;
+                        for chunk in [16usize, 8, 4, 2, 1] {
+                            while r + chunk <= n {
+                                let p = p.add(r * t.step);
+                                let a = &mut acc[r..r + chunk];
+                                match chunk {
+                                    16 => sweep::<16>(&t, p, w, bias, col, a),
+                                    8 => sweep::<8>(&t, p, w, bias, col, a),
+                                    4 => sweep::<4>(&t, p, w, bias, col, a),
+                                    2 => sweep::<2>(&t, p, w, bias, col, a),
+                                    _ => sweep::<1>(&t, p, w, bias, col, a),
+                                }
+                                r += chunk;
+                            }
+                        }
+                    }
+                }
+                let o = &mut out[(oy * s.wo + ox) * s.cout + c0..];
+                rq.apply_px(isa, q, c0, s.cout, nc, &acc[..n], oq, o, s.cout);
+                ox += n;
+            }
+        }
+    }
+    true
+}
+
+/// What [`sweep`] reads besides its pixels: the groups' offsets, the bytes between
+/// neighbouring output pixels, and between blocks' weights.
+struct Tile<'a> {
+    offs: &'a [usize],
+    step: usize,
+    wstride: usize,
+}
+
+/// `R` neighbouring output pixels (the first's bytes at `p`, the next `t.step` on) against
+/// one block's weights `w` over every group, plus the block's corrected biases, into
+/// columns `col..col + 16` of `acc`'s rows.
+///
+/// # Safety
+/// AVX-512F/BW/VNNI; the reads in range as [`conv`] states; `acc.len() == R`.
+#[inline(always)]
+unsafe fn sweep<const R: usize>(
+    t: &Tile<'_>,
+    p: *const u8,
+    w: &[u8],
+    bias: &[i32],
+    col: usize,
+    acc: &mut [[i32; ROW]],
+) {
+    assert!(acc.len() == R && bias.len() == 16 && col + 16 <= ROW && w.len() >= 64 * t.offs.len());
+    // SAFETY: as the caller states; the weight loads read `64 k + 64 <= w.len()` bytes.
+    unsafe {
+        let mut s = [_mm512_setzero_si512(); R];
+        for (k, &o) in t.offs.iter().enumerate() {
+            let wv = _mm512_loadu_si512(w.as_ptr().add(64 * k) as *const _);
+            let q = p.add(o);
+            for (r, sr) in s.iter_mut().enumerate() {
+                let x = _mm512_set1_epi32((q.add(r * t.step) as *const i32).read_unaligned());
+                *sr = _mm512_dpbusd_epi32(*sr, x, wv);
+            }
+        }
+        let b = _mm512_loadu_si512(bias.as_ptr() as *const _);
+        for (a, sr) in acc.iter_mut().zip(s) {
+            _mm512_storeu_si512(a.as_mut_ptr().add(col) as *mut _, _mm512_add_epi32(sr, b));
+        }
+    }
+}
+
+/// The padded input as unsigned bytes `x + 128`, row by row (`wp` columns of `cin`), the
+/// padding and the last 4 bytes `zp + 128`.
+#[inline(always)]
+fn fill(s: &ConvShape, x: &[i8], zp: i32, wp: usize, plane: &mut [u8]) {
+    plane.fill(zp as u8 ^ 0x80);
+    let row = wp * s.cin;
+    let (c0, c1) = (s.pad_w.min(wp), (s.pad_w + s.w).min(wp));
+    if c0 >= c1 {
+        return;
+    }
+    let hp = (plane.len() - 4) / row;
+    for py in s.pad_h..(s.pad_h + s.h).min(hp) {
+        let iy = py - s.pad_h;
+        let src = &x[(iy * s.w + c0 - s.pad_w) * s.cin..][..(c1 - c0) * s.cin];
+        let dst = &mut plane[py * row + c0 * s.cin..][..src.len()];
+        for (d, v) in dst.iter_mut().zip(src) {
+            *d = *v as u8 ^ 0x80;
+        }
+    }
+}
