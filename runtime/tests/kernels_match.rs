@@ -506,7 +506,13 @@ fn which_paper_layers_are_prepared() {
         fast::prepared_len(&pointwise, false),
         expect(120 * 48 * 2 + vnni(3, 60))
     );
-    assert_eq!(fast::prepared_len(&dw, true), expect(5 * 96 * 2));
+    // Depthwise with AVX-512 VNNI also in its own pairs (channel by channel), after the
+    // channels' sums: 6 blocks x (16 x 2 + 5 pairs x 32).
+    let dw512 = match KernelPath::Avx512Vnni.is_available() {
+        true => 6 * (16 * 2 + 5 * 32),
+        false => 0,
+    };
+    assert_eq!(fast::prepared_len(&dw, true), expect(5 * 96 * 2 + dw512));
     // A receptive field past the kernel's patch is not prepared.
     assert_eq!(fast::prepared_len(&shape(4, 300, 8, 3, 1), false), 0);
     // The temporal Conv1d (4 x 512 -> 3 x 128, k = 2) and the encoder's 1280 -> 512 fully
@@ -609,6 +615,54 @@ fn wide_channels_match() {
     };
     assert!(s.kh * s.kw * s.cin > fast::PATCH);
     assert_conv_paths_match(&Conv { s, seed: 9 }, false);
+}
+
+/// Depthwise layers past the AVX-512 kernel's limits (an output row of more than 32
+/// pixels, a padded input of more than 32 Ki elements) take AVX2's tap pairs, prepared
+/// beside its own; 300 channels cross a second chunk of 256. Same bits on every path.
+#[test]
+#[cfg_attr(
+    miri,
+    ignore = "seconds a case under Miri; the property tests cover the kernels"
+)]
+fn depthwise_past_the_avx512_kernels_limits_matches() {
+    for (seed, h, w, c) in [
+        (5u64, 3usize, 40usize, 16usize),
+        (6, 40, 30, 40),
+        (7, 4, 4, 300),
+    ] {
+        let s = ConvShape {
+            h,
+            w,
+            cin: c,
+            ho: h,
+            wo: w,
+            cout: c,
+            kh: 3,
+            kw: 3,
+            stride: 1,
+            pad_h: 1,
+            pad_w: 1,
+        };
+        let case = Conv { s, seed };
+        for f in support::kernel_paths() {
+            let what = format!("path {} {:?}", f.path(), s);
+            let (r8, r16) = (
+                run_conv::<i8, i8>(&case, true, None),
+                run_conv::<i16, i16>(&case, true, None),
+            );
+            assert_eq!(
+                r8,
+                run_conv_prepared::<i8, i8>(&case, true, Some(f)),
+                "int8 {what}"
+            );
+            assert_eq!(
+                r16,
+                run_conv_prepared::<i16, i16>(&case, true, Some(f)),
+                "{what}"
+            );
+        }
+    }
 }
 
 /// The int16 table: exact at the samples, linear between them, clamped.

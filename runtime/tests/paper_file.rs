@@ -56,12 +56,13 @@ fn the_paper_file_prepares_the_bytes_the_docs_state() {
     // side in groups of four inputs (the int8 kernels' layout): both Conv1d layers and every
     // fully connected one with an activation output 455,808 (the 1280 -> 512 layer 328,704:
     // 32 blocks of 16 sums and 320 groups x 64 bytes), the stem and the pointwise layers
-    // 35,648. 2 bytes each and one of slack.
+    // 35,648; and the depthwise layers in their own tap pairs after their sums 9,600. 2 bytes
+    // each and one of slack.
     let expected = match (
         cfg!(target_arch = "x86_64"),
         KernelPath::Avx512Vnni.is_available(),
     ) {
-        (true, true) => 1 + 2 * (107_552 + 455_808 + 35_648),
+        (true, true) => 1 + 2 * (107_552 + 455_808 + 35_648 + 9_600),
         (true, false) => 1 + 2 * 107_552,
         (false, _) => 0,
     };

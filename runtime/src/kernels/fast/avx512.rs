@@ -73,20 +73,30 @@ pub(super) unsafe fn fc_i32<A: Act>(
     super::fc::fc_i32(i, n, cout, x, w, q, in_zp, out)
 }
 
+/// The depthwise convolution on AVX-512's tap pairs `w5` (`depthwise_avx512.rs`), or where
+/// it does not take `s` on AVX2's `w2`.
+///
 /// # Safety
 /// The CPU must have AVX-512F/BW/VNNI and AVX2 (the caller holds an [`Avx512`]).
 #[target_feature(enable = "avx2,avx512f,avx512bw,avx512vnni")]
+#[allow(clippy::too_many_arguments)]
 pub(super) unsafe fn depthwise_packed<A: Act, B: Act>(
     i: Avx512,
     s: &ConvShape,
     x: &[A],
-    wt: &[i16],
+    w2: &[i16],
+    w5: &[i16],
     q: &ChannelQuant<'_>,
     oq: &OutQuant,
     out: &mut [B],
 ) {
-    // SAFETY: AVX-512F/BW/VNNI by this function's contract, and this is such an entry.
-    unsafe { super::depthwise_avx512::depthwise(i, s, x, wt, q, oq, out) }
+    // SAFETY: AVX-512F/BW/VNNI and AVX2 by this function's contract, and this is such an
+    // entry.
+    unsafe {
+        if !super::depthwise_avx512::depthwise(i, s, x, w5, q, oq, out) {
+            super::depthwise_x86::depthwise(i, s, x, w2, q, oq, out)
+        }
+    }
 }
 
 /// # Safety

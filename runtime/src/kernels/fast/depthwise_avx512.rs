@@ -1,52 +1,85 @@
-//! x86_64 depthwise convolution with AVX-512 against the tap pairs `depthwise_x86.rs`
-//! prepares (same layout): for each pair of window taps and 16 channels, both taps'
-//! activations in one 512-bit register (the second tap's in the upper half), `vpermw`
-//! interleaves them as the 64 bytes of prepared weights expect (the low and the high vector
-//! side by side), and one `vpdpwssd` sums the two taps for all 16 channels.
+//! x86_64 depthwise convolution with AVX-512 VNNI on its own tap pairs ([`prepare`]): for
+//! each pair of window taps and 16 channels, both taps' activations in one 512-bit register
+//! (the second tap's in the upper half), one `vpermw` interleaves them channel by channel,
+//! `(a_0, b_0, a_1, b_1, ..)`, and one `vpdpwssd` against the pair's weights interleaved the
+//! same way sums both taps for all 16 channels, in channel order (no reordering after).
 //!
-//! A tap outside the input (the padding) reads a row of the input zero point instead, whose
-//! `x - zp` is 0 and adds exactly nothing, as the reference's skipped tap does; so border
-//! pixels run the interior's loop, without per-tap masks or branches (the paper's 4 x 4
-//! layers are mostly border). Only a block past the last channel masks its loads (zeros
-//! beyond `c`). Sums wrap in i32 like the reference's. Must equal
-//! [`crate::kernels::reference::depthwise`] bit for bit.
+//! The input is first copied once, padded on every side with the zero point, so that every
+//! output pixel's window lies inside the copy and border pixels run the interior's loop,
+//! without per-tap masks, branches or pointer tables (the paper's 4 x 4 layers are mostly
+//! border): a pixel's taps are fixed offsets from its window's corner, and the corner moves
+//! by `stride` columns a pixel. The zero point never enters the loop: `Σ (x - zp) w = Σ x w
+//! - zp Σ w`, the per-channel `Σ w` (over every tap) prepared with the weights and folded into
+//! the biases once per call, which also cancels the padding's `zp w`, as the reference's
+//! skipped tap adds nothing. Only a block past the last channel masks its loads. An output
+//! row's pixels are requantized in one call. Sums wrap in i32 like the reference's. Must
+//! equal [`crate::kernels::reference::depthwise`] bit for bit.
 
-use super::depthwise_x86::{entries, TAPS};
 use super::Avx512;
 use crate::kernels::requant::{ChannelParams, BLOCK};
 use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
 use core::arch::x86_64::*;
+use core::mem::MaybeUninit;
 
-/// Channels per SIMD block (the prepared layout's).
+/// Channels per SIMD block.
 const CB: usize = 16;
+/// Largest window this kernel takes (5 x 5).
+const TAPS: usize = 25;
+/// Widest output row (its sums on the stack).
+const WO: usize = 32;
+/// Elements of the padded copy of the input (on the stack: 64 KiB of int16).
+const COPY: usize = 32 * 1024;
 
-/// i16 index `i` of the 32 in a pair's register after `vpermw`: the activation at `i` of the
-/// prepared weights (`depthwise_x86::prepare`): vector `i / 16`, pair position `(i % 16) / 2`,
-/// tap `i % 2` (the second tap in the upper half of the source).
+/// i16 index `i` of the pair register after `vpermw`: channel `i / 2` of tap `i % 2` (the
+/// second tap in the upper half of the source).
 const PERM: [i16; 32] = {
     let mut p = [0i16; 32];
     let mut i = 0;
     while i < 32 {
-        let (v, pos) = (i / 16, (i % 16) / 2);
-        p[i] = (16 * (i % 2) + 8 * (pos / 4) + 4 * v + pos % 4) as i16;
+        p[i] = (i / 2 + 16 * (i % 2)) as i16;
         i += 1;
     }
     p
 };
 
-/// For channel `j` of a block, the dword of the accumulator that holds it (the inverse of
-/// the layout's channel order: vector `(j / 4) % 2`, pair position `j % 4 + 4 (j / 8)`).
-const ORDER: [i32; 16] = {
-    let mut o = [0i32; 16];
-    let mut j = 0;
-    while j < 16 {
-        o[j] = (8 * ((j / 4) % 2) + 4 * (j / 8) + j % 4) as i32;
-        j += 1;
+/// The i16 entries [`prepare`] writes for the depthwise `s` (0 where [`depthwise`] does not
+/// take it): each channel's weight sum (i32, padded to whole blocks), then block by block the
+/// tap pairs, 32 values each.
+pub fn entries(s: &ConvShape) -> usize {
+    let taps = s.kh * s.kw;
+    if taps == 0 || taps > TAPS || s.cin != s.cout || s.cout == 0 {
+        return 0;
     }
-    o
-};
+    let blocks = s.cout.div_ceil(CB);
+    blocks * CB * 2 + blocks * taps.div_ceil(2) * 32
+}
 
-/// The depthwise convolution `s` against `wt` (from `depthwise_x86::prepare` for `s`).
+/// Writes the depthwise weights `w` (`[ky][kx][c]`) of `s` into `out` ([`entries`] values):
+/// the sums, then block `b`, pair `t`: `w[2t][16 b + j]` at `2 j`, `w[2t + 1][16 b + j]` at
+/// `2 j + 1`; missing taps and channels 0.
+pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
+    let n = entries(s);
+    if n == 0 {
+        return;
+    }
+    let (c, taps) = (s.cout, s.kh * s.kw);
+    let (blocks, pairs) = (c.div_ceil(CB), taps.div_ceil(2));
+    let out = &mut out[..n];
+    out.fill(0);
+    let (sums, wts) = out.split_at_mut(blocks * CB * 2);
+    for ch in 0..c {
+        let sum: i32 = (0..taps).map(|t| w[t * c + ch] as i32).sum();
+        let v = sum as u32;
+        (sums[2 * ch], sums[2 * ch + 1]) = (v as u16 as i16, (v >> 16) as u16 as i16);
+        let (b, j) = (ch / CB, ch % CB);
+        for t in 0..taps {
+            wts[(b * pairs + t / 2) * 32 + 2 * j + t % 2] = w[t * c + ch] as i16;
+        }
+    }
+}
+
+/// The depthwise convolution `s` against `wt` ([`prepare`]'s for `s`), or `false` (nothing
+/// written) where it does not take it.
 ///
 /// # Safety
 /// The CPU must have AVX-512F/BW/VNNI and AVX2 (the caller holds an [`Avx512`]); call it
@@ -60,208 +93,206 @@ pub(super) unsafe fn depthwise<A: Act, B: Act>(
     q: &ChannelQuant<'_>,
     oq: &OutQuant,
     out: &mut [B],
-) {
+) -> bool {
     let (c, taps, zp) = (s.cout, s.kh * s.kw, oq.in_zp);
-    if !(A::MIN..=A::MAX).contains(&zp) {
-        // No code stands for the zero point (no padding row): the AVX2 kernel's Options.
-        // SAFETY: AVX2 and AVX-512F/BW by the contract.
-        return unsafe { super::depthwise_x86::depthwise(isa, s, x, wt, q, oq, out) };
+    let n = entries(s);
+    // A zero point no code stands for has no padding row (never in a validated file).
+    if n == 0
+        || wt.len() < n
+        || !(A::MIN..=A::MAX).contains(&zp)
+        || x.len() < s.in_len()
+        || out.len() < s.out_len()
+        || !q.covers(c)
+    {
+        return false;
     }
-    assert!(entries(s) > 0 && wt.len() >= entries(s));
-    assert!(x.len() >= s.in_len() && out.len() >= s.out_len() && q.covers(c));
-    let blocks = c.div_ceil(CB);
-    let mut rq = ChannelParams::new();
-    let mut acc = [0i32; BLOCK];
-    // The padding: channels `c0..c0 + BLOCK` of a tap outside the input read `pad[..BLOCK]`.
-    let pad = [A::put(zp); BLOCK];
-    // Each tap's offset from the window's first in `x`.
-    let mut delta = [0usize; TAPS];
+    let (hp, wp) = ((s.ho - 1) * s.stride + s.kh, (s.wo - 1) * s.stride + s.kw);
+    if s.wo > WO || hp * wp * c > COPY {
+        return false;
+    }
+    let (blocks, pairs) = (c.div_ceil(CB), taps.div_ceil(2));
+    let (sums, wts) = wt[..n].split_at(blocks * CB * 2);
+    // The padded copy: `hp` rows of `wp` pixels, the zero point outside the input (and for
+    // the masked block's lanes past `c` of the last pixel: 16 more).
+    let mut copy = MaybeUninit::<[A; COPY + CB]>::uninit();
+    let row = wp * c;
+    // SAFETY: `hp row + CB <= COPY + CB` elements (checked above), every one written by
+    // `fill` before the slice is read.
+    let copy = unsafe {
+        let p = core::slice::from_raw_parts_mut(copy.as_mut_ptr() as *mut A, hp * row + CB);
+        fill(s, x, A::put(zp), hp, wp, p);
+        &*p
+    };
+    // Each tap's offset from its window's corner; an odd window's missing last tap reads its
+    // last one again (against weights 0).
+    let mut delta = [0usize; TAPS + 1];
     for (t, d) in delta.iter_mut().enumerate().take(taps) {
-        *d = ((t / s.kw) * s.w + t % s.kw) * c;
+        *d = ((t / s.kw) * wp + t % s.kw) * c;
     }
+    delta[taps] = delta[taps - 1];
+    let mut rq = ChannelParams::new();
+    // An output row's sums, pixel `ox`'s chunk at `ox ncp..` (`ncp`: the chunk's channels
+    // in whole blocks); written before read, so not zeroed (a 32 KiB fill per call).
+    let mut acc = MaybeUninit::<[i32; WO * BLOCK]>::uninit();
+    let mut bias = [0i32; BLOCK];
     // SAFETY: AVX-512F by the contract.
-    let (perm, order) = unsafe {
-        (
-            _mm512_loadu_si512(PERM.as_ptr() as *const _),
-            _mm512_loadu_si512(ORDER.as_ptr() as *const _),
-        )
-    };
-    // Where channel `ch` of each tap lies for this pixel: at `rows[t] + ch`, inside `x` for
-    // an inside tap (its first activation plus `c` is at most `in_len`: taps_y/taps_x keep
-    // it in the input), in `pad` for an outside one (bit `t` of `outside`: `rows[t] = pad -
-    // c0`, `ch - c0 < BLOCK`). An odd window's missing last tap is never read.
-    let mut rows = [pad.as_ptr(); TAPS + 1];
-    let mut outside: u32;
-    for oy in 0..s.ho {
-        let (y0, y1) = s.taps_y(oy);
-        for ox in 0..s.wo {
-            let (x0, x1) = s.taps_x(ox);
-            if y0 == 0 && y1 == s.kh && x0 == 0 && x1 == s.kw {
-                // The whole window inside the input: fixed steps from its first tap.
-                let first = ((oy * s.stride - s.pad_h) * s.w + ox * s.stride - s.pad_w) * c;
-                let base = x[first..].as_ptr();
-                for (r, d) in rows.iter_mut().zip(&delta).take(taps) {
-                    // SAFETY: `first + d + c <= in_len <= x.len()`, as above.
-                    *r = unsafe { base.add(*d) };
-                }
-                outside = 0;
-            } else {
-                // Row by row (no division by the window's width per tap).
-                let (mut t, base) = (0, x.as_ptr());
-                outside = 0;
-                for ky in 0..s.kh {
-                    for kx in 0..s.kw {
-                        rows[t] = if (y0..y1).contains(&ky) && (x0..x1).contains(&kx) {
-                            let iy = oy * s.stride + ky - s.pad_h;
-                            let ix = ox * s.stride + kx - s.pad_w;
-                            // SAFETY: `(iy w + ix) c + c <= in_len <= x.len()`, as above.
-                            unsafe { base.add((iy * s.w + ix) * c) }
-                        } else {
-                            outside |= 1 << t;
-                            pad.as_ptr()
-                        };
-                        t += 1;
+    let perm = unsafe { _mm512_loadu_si512(PERM.as_ptr() as *const _) };
+    for c0 in (0..c).step_by(BLOCK) {
+        let nc = (c - c0).min(BLOCK);
+        for (j, b) in bias[..nc].iter_mut().enumerate() {
+            let e = 2 * (c0 + j);
+            let sum = (sums[e] as u16 as u32 | (sums[e + 1] as u16 as u32) << 16) as i32;
+            let qb = &q.bias[4 * (c0 + j)..4 * (c0 + j) + 4];
+            let qb = i32::from_le_bytes([qb[0], qb[1], qb[2], qb[3]]);
+            *b = qb.wrapping_sub(zp.wrapping_mul(sum));
+        }
+        let ncp = nc.div_ceil(CB) * CB;
+        // SAFETY: `wo ncp <= WO BLOCK` elements; `row` writes every one for each output row
+        // (`wo` pixels x the chunk's blocks) before the slice below is read.
+        let acc =
+            unsafe { core::slice::from_raw_parts_mut(acc.as_mut_ptr() as *mut i32, s.wo * ncp) };
+        for oy in 0..s.ho {
+            let corner = oy * s.stride * row;
+            for b in c0 / CB..(c0 + nc).div_ceil(CB) {
+                let ch = CB * b;
+                // The block's channels below `c`.
+                let km: u16 = if c - ch >= CB {
+                    u16::MAX
+                } else {
+                    (1u16 << (c - ch)) - 1
+                };
+                let k = Block {
+                    perm,
+                    w: &wts[b * pairs * 32..(b + 1) * pairs * 32],
+                    bias: &bias[ch - c0..ch - c0 + CB],
+                    km,
+                    step: s.stride * c,
+                };
+                let at = &copy[corner + ch..];
+                // SAFETY: AVX-512 by the contract; pixel `ox`'s tap `t` reads 16 elements
+                // (`km`'s, masked) at `ox step + delta[t]` of `at`: inside the copy (its
+                // windows are, and the extra pixel), `ch + 16 <= c` or masked to `c`.
+                unsafe {
+                    match pairs {
+                        // The paper's 3 x 3 windows: the pair loop unrolled.
+                        5 => k.row::<5, A>(at, &delta, s.wo, acc, ncp, ch - c0),
+                        _ => k.row::<0, A>(at, &delta[..2 * pairs], s.wo, acc, ncp, ch - c0),
                     }
                 }
             }
-            let o = &mut out[(oy * s.wo + ox) * c..][..c];
-            for c0 in (0..c).step_by(BLOCK) {
-                let n = (c - c0).min(BLOCK);
-                if c0 > 0 {
-                    for (t, r) in rows.iter_mut().enumerate().take(taps) {
-                        if outside & (1 << t) != 0 {
-                            *r = pad.as_ptr().wrapping_sub(c0);
-                        }
-                    }
-                }
-                for b in (c0 / CB)..(c0 + n).div_ceil(CB).min(blocks) {
-                    // SAFETY: AVX-512 by the contract. `block` reads each tap's activations
-                    // at `rows[t] + 16 b + j` for `16 b + j < c` (masked loads past it), in
-                    // `x` or `pad` as above (`16 b + j < c0 + BLOCK`); the weights 32 i16
-                    // at `(t * blocks + b) * 32`, below `entries(s) <= wt.len()`; the biases
-                    // of the block's channels below `4 c <= q.bias.len()` (masked); it writes
-                    // 16 i32 of `acc` at `16 b - c0`, inside `acc` (`BLOCK` is a multiple of
-                    // 16).
-                    unsafe {
-                        let args = (&rows, blocks, b, c, zp, wt, q, &mut acc, c0);
-                        match taps {
-                            // The paper's 3 x 3 windows: the pair loop unrolled.
-                            9 => block(9, perm, order, args),
-                            t => block(t, perm, order, args),
-                        }
-                    }
-                }
-                rq.apply(isa, q, c0, c, &acc[..n], oq, &mut o[c0..]);
-            }
+            let o = &mut out[oy * s.wo * c + c0..];
+            rq.apply_rows(isa, q, c0, c, nc, acc, ncp, oq, o, c);
         }
     }
+    true
 }
 
-/// `block`'s data: where each tap's channels lie, the blocks, the block, the channels, the
-/// input zero point, the weights, the quantization, the accumulators and their first channel.
-type Args<'a, 'b, A> = (
-    &'a [*const A; TAPS + 1],
-    usize,
-    usize,
-    usize,
-    i32,
-    &'a [i16],
-    &'a ChannelQuant<'b>,
-    &'a mut [i32; BLOCK],
-    usize,
-);
-
-/// The biased sums over the window of channels `16 b..16 b + 16` (those below `c`) into
-/// `acc[16 b - c0..]`.
-///
-/// # Safety
-/// AVX-512F/BW/VNNI; the reads and writes in range as `depthwise` states.
-#[inline(always)]
-unsafe fn block<A: Act>(
-    taps: usize,
+/// One block of 16 channels of a depthwise layer: the interleave, the block's tap pairs, its
+/// corrected biases, its channels below the layer's, and the elements between neighbouring
+/// pixels' window corners.
+struct Block<'a> {
     perm: __m512i,
-    order: __m512i,
-    (rows, blocks, b, c, zp, wt, q, acc, c0): Args<'_, '_, A>,
-) {
-    let ch = CB * b;
-    // The block's channels below `c`.
-    let km: u16 = if c - ch >= CB {
-        u16::MAX
-    } else {
-        (1u16 << (c - ch)) - 1
-    };
-    let whole = km == u16::MAX;
-    // SAFETY: as the caller states.
-    unsafe {
-        let zpv = _mm512_set1_epi16(zp as i16);
-        // Two sums (even and odd pairs) to halve `vpdpwssd`'s dependency chain.
-        let (mut s0, mut s1) = (_mm512_setzero_si512(), _mm512_setzero_si512());
-        for t in 0..taps.div_ceil(2) {
-            // An odd window's last pair has no second tap (its weights are 0): zeros.
-            let second = 2 * t + 1 < taps;
-            let (a, b2) = (
-                rows[2 * t].wrapping_add(ch),
-                rows[2 * t + 1].wrapping_add(ch),
-            );
-            let v = match whole {
-                true => load2(a, b2, second),
-                false => load2_masked(a, b2, km, second),
-            };
-            // `x - zp` where there are activations (0 past `c` and without a second tap).
-            let v = match zp {
-                0 => v,
-                _ => _mm512_maskz_sub_epi16(lanes(km, second), v, zpv),
-            };
-            let v = _mm512_permutexvar_epi16(perm, v);
-            let w = _mm512_loadu_si512(wt.as_ptr().add((t * blocks + b) * 2 * CB) as *const _);
-            if t % 2 == 0 {
-                s0 = _mm512_dpwssd_epi32(s0, v, w);
-            } else {
-                s1 = _mm512_dpwssd_epi32(s1, v, w);
+    w: &'a [i16],
+    bias: &'a [i32],
+    km: u16,
+    step: usize,
+}
+
+impl Block<'_> {
+    /// The sums of the block for the `wo` pixels of an output row (pixel `ox`'s window
+    /// corner at `at[ox step..]`, its taps `delta` beyond) into `acc[ox ncp + col..][..16]`.
+    /// `P` is the number of tap pairs where known at compile time (0: `delta.len() / 2`).
+    ///
+    /// # Safety
+    /// AVX-512F/BW/VNNI; every tap's 16 elements (masked to `km`) inside `at`.
+    #[inline(always)]
+    unsafe fn row<const P: usize, A: Act>(
+        &self,
+        at: &[A],
+        delta: &[usize],
+        wo: usize,
+        acc: &mut [i32],
+        ncp: usize,
+        col: usize,
+    ) {
+        let pairs = if P > 0 { P } else { delta.len() / 2 };
+        assert!(col + CB <= ncp && wo * ncp <= acc.len());
+        assert!(self.w.len() >= 32 * pairs && self.bias.len() >= CB);
+        assert!(delta.len() >= 2 * pairs);
+        // SAFETY: as the caller states; the weights and biases asserted in range.
+        unsafe {
+            let mut w = [_mm512_setzero_si512(); 13];
+            for (t, v) in w.iter_mut().enumerate().take(pairs.min(13)) {
+                *v = _mm512_loadu_si512(self.w.as_ptr().add(32 * t) as *const _);
+            }
+            let bv = _mm512_loadu_si512(self.bias.as_ptr() as *const _);
+            let base = at.as_ptr();
+            for ox in 0..wo {
+                let p = base.add(ox * self.step);
+                // Two sums (even and odd pairs) to halve `vpdpwssd`'s dependency chain.
+                let (mut s0, mut s1) = (bv, _mm512_setzero_si512());
+                for t in 0..pairs {
+                    let (ta, tb) = (p.add(delta[2 * t]), p.add(delta[2 * t + 1]));
+                    let v = match self.km {
+                        u16::MAX => load2(ta, tb),
+                        km => load2_masked(ta, tb, km),
+                    };
+                    let v = _mm512_permutexvar_epi16(self.perm, v);
+                    let wv = match t < 13 {
+                        true => w[t],
+                        false => _mm512_loadu_si512(self.w.as_ptr().add(32 * t) as *const _),
+                    };
+                    if t % 2 == 0 {
+                        s0 = _mm512_dpwssd_epi32(s0, v, wv);
+                    } else {
+                        s1 = _mm512_dpwssd_epi32(s1, v, wv);
+                    }
+                }
+                let sum = _mm512_add_epi32(s0, s1);
+                _mm512_storeu_si512(acc.as_mut_ptr().add(ox * ncp + col) as *mut _, sum);
             }
         }
-        let sum = _mm512_permutexvar_epi32(order, _mm512_add_epi32(s0, s1));
-        let bias = _mm512_maskz_loadu_epi32(km, q.bias.as_ptr().add(4 * ch) as *const i32);
-        let p = acc.as_mut_ptr().add(ch - c0);
-        _mm512_storeu_si512(p as *mut _, _mm512_add_epi32(sum, bias));
     }
 }
 
-/// The lanes of a pair's register that hold activations: the channels `km` of the first
-/// tap (low half) and, with a second tap, of the second (high half).
+/// Writes the padded copy of `s`'s input `x`: `hp` rows of `wp` pixels, `zp` outside the
+/// input, and `zp` in the last `CB` elements.
 #[inline(always)]
-fn lanes(km: u16, second: bool) -> u32 {
-    match second {
-        true => km as u32 | ((km as u32) << 16),
-        false => km as u32,
+fn fill<A: Act>(s: &ConvShape, x: &[A], zp: A, hp: usize, wp: usize, copy: &mut [A]) {
+    let (c, row) = (s.cout, wp * s.cout);
+    let (c0, c1) = (s.pad_w.min(wp), (s.pad_w + s.w).min(wp));
+    for py in 0..hp {
+        let dst = &mut copy[py * row..][..row];
+        let iy = py.wrapping_sub(s.pad_h);
+        if iy >= s.h || c0 >= c1 {
+            dst.fill(zp);
+            continue;
+        }
+        dst[..c0 * c].fill(zp);
+        dst[c1 * c..].fill(zp);
+        let src = &x[(iy * s.w + c0 - s.pad_w) * c..][..(c1 - c0) * c];
+        dst[c0 * c..c1 * c].copy_from_slice(src);
     }
+    copy[hp * row..].fill(zp);
 }
 
 /// 16 activations of the first tap from `a` into the low half of the register, as i16, and
-/// with `second` those of the second from `b` into the high half (else 0).
+/// those of the second from `b` into the high half.
 ///
 /// # Safety
-/// AVX-512F/BW and AVX2; `a..a + 16` readable, and `b..b + 16` if `second`.
+/// AVX-512F/BW and AVX2; `a..a + 16` and `b..b + 16` readable.
 #[inline(always)]
-unsafe fn load2<A: Act>(a: *const A, b: *const A, second: bool) -> __m512i {
+unsafe fn load2<A: Act>(a: *const A, b: *const A) -> __m512i {
     // SAFETY: as the caller states.
     unsafe {
         if A::MAX > 127 {
             let va = _mm256_loadu_si256(a as *const __m256i);
-            if !second {
-                return _mm512_zextsi256_si512(va);
-            }
             let vb = _mm256_loadu_si256(b as *const __m256i);
             _mm512_inserti64x4(_mm512_castsi256_si512(va), vb, 1)
         } else {
             let va = _mm_loadu_si128(a as *const __m128i);
-            let v = if second {
-                let vb = _mm_loadu_si128(b as *const __m128i);
-                _mm256_inserti128_si256(_mm256_castsi128_si256(va), vb, 1)
-            } else {
-                _mm256_zextsi128_si256(va)
-            };
-            _mm512_cvtepi8_epi16(v)
+            let vb = _mm_loadu_si128(b as *const __m128i);
+            _mm512_cvtepi8_epi16(_mm256_inserti128_si256(_mm256_castsi128_si256(va), vb, 1))
         }
     }
 }
@@ -269,27 +300,19 @@ unsafe fn load2<A: Act>(a: *const A, b: *const A, second: bool) -> __m512i {
 /// [`load2`] of the channels `km` only (zeros for the others).
 ///
 /// # Safety
-/// AVX-512F/BW and AVX2; `a + j` readable for each bit `j` of `km`, and `b + j` if `second`.
+/// AVX-512F/BW and AVX2; `a + j` and `b + j` readable for each bit `j` of `km`.
 #[inline(always)]
-unsafe fn load2_masked<A: Act>(a: *const A, b: *const A, km: u16, second: bool) -> __m512i {
+unsafe fn load2_masked<A: Act>(a: *const A, b: *const A, km: u16) -> __m512i {
     // SAFETY: as the caller states (masked-off elements are not read).
     unsafe {
         if A::MAX > 127 {
             let va = _mm512_maskz_loadu_epi16(km as u32, a as *const i16);
-            if !second {
-                return va;
-            }
             let vb = _mm512_maskz_loadu_epi16(km as u32, b as *const i16);
             _mm512_inserti64x4(va, _mm512_castsi512_si256(vb), 1)
         } else {
             let va = _mm512_castsi512_si128(_mm512_maskz_loadu_epi8(km as u64, a as *const i8));
-            let v = if second {
-                let vb = _mm512_maskz_loadu_epi8(km as u64, b as *const i8);
-                _mm256_inserti128_si256(_mm256_castsi128_si256(va), _mm512_castsi512_si128(vb), 1)
-            } else {
-                _mm256_zextsi128_si256(va)
-            };
-            _mm512_cvtepi8_epi16(v)
+            let vb = _mm512_castsi512_si128(_mm512_maskz_loadu_epi8(km as u64, b as *const i8));
+            _mm512_cvtepi8_epi16(_mm256_inserti128_si256(_mm256_castsi128_si256(va), vb, 1))
         }
     }
 }

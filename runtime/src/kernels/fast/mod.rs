@@ -284,9 +284,10 @@ impl Fast {
         oq: &OutQuant,
         out: &mut [B],
     ) {
-        let n = prepared_len(s, true);
+        #[cfg(target_arch = "x86_64")]
+        let n = depthwise_x86::entries(s);
         #[cfg(not(target_arch = "x86_64"))]
-        let _ = (n, wt);
+        let _ = wt;
         match self.0 {
             #[cfg(target_arch = "x86_64")]
             Token::Avx2(i) if n > 0 && wt.len() >= n => {
@@ -296,9 +297,11 @@ impl Fast {
             }
             #[cfg(target_arch = "x86_64")]
             Token::Avx512(i) if n > 0 && wt.len() >= n => {
+                // The AVX-512 layout follows AVX2's (`prepare`).
+                let (w2, w5) = wt.split_at(n);
                 // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
                 // AVX-512F/BW/VNNI and AVX2: this CPU has them.
-                unsafe { avx512::depthwise_packed(i, s, x, wt, q, oq, out) }
+                unsafe { avx512::depthwise_packed(i, s, x, w2, w5, q, oq, out) }
             }
             _ => self.depthwise(s, x, w, q, oq, out),
         }
@@ -493,7 +496,7 @@ pub(crate) fn lut16(fast: Option<Fast>, table: &[u8], x: &[i16], out: &mut [i16]
 pub fn prepared_len(s: &ConvShape, depthwise: bool) -> usize {
     #[cfg(target_arch = "x86_64")]
     return match depthwise {
-        true => depthwise_x86::entries(s),
+        true => depthwise_x86::entries(s) + avx512_dw_len(s),
         false => packed::entries(s) + vnni_len(s),
     };
     #[cfg(not(target_arch = "x86_64"))]
@@ -509,6 +512,16 @@ pub fn prepared_len(s: &ConvShape, depthwise: bool) -> usize {
 fn vnni_len(s: &ConvShape) -> usize {
     match Avx512::new() {
         Some(_) => vnni::entries(s),
+        None => 0,
+    }
+}
+
+/// The AVX-512 depthwise layout's entries for `s` (`depthwise_avx512.rs`), where this CPU
+/// has AVX-512 VNNI.
+#[cfg(target_arch = "x86_64")]
+fn avx512_dw_len(s: &ConvShape) -> usize {
+    match Avx512::new() {
+        Some(_) => depthwise_avx512::entries(s),
         None => 0,
     }
 }
@@ -561,7 +574,14 @@ pub fn prepare_fc(n: usize, cout: usize, w: &[i8], out: &mut [i16]) {
 pub fn prepare(s: &ConvShape, depthwise: bool, w: &[i8], out: &mut [i16]) {
     #[cfg(target_arch = "x86_64")]
     match depthwise {
-        true => depthwise_x86::prepare(s, w, out),
+        true => {
+            let n = depthwise_x86::entries(s);
+            depthwise_x86::prepare(s, w, &mut out[..n]);
+            let m = avx512_dw_len(s);
+            if m > 0 {
+                depthwise_avx512::prepare(s, w, &mut out[n..n + m]);
+            }
+        }
         false => {
             let n = packed::entries(s);
             packed::prepare(s, w, &mut out[..n]);

@@ -365,6 +365,73 @@ impl ChannelParams {
         out: &mut [B],
         stride: usize,
     ) {
+        let rows = acc.len();
+        self.apply_each(
+            isa,
+            q,
+            c0,
+            total,
+            n,
+            rows,
+            |j| &acc[j][..n],
+            oq,
+            out,
+            stride,
+        )
+    }
+
+    /// [`ChannelParams::apply_px`] on sums in one slice: pixel `j`'s at `acc[j * step..]`.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn apply_rows<I: Isa, B: Act>(
+        &mut self,
+        isa: I,
+        q: &ChannelQuant<'_>,
+        c0: usize,
+        total: usize,
+        n: usize,
+        acc: &[i32],
+        step: usize,
+        oq: &OutQuant,
+        out: &mut [B],
+        stride: usize,
+    ) {
+        let rows = match n {
+            0 => 0,
+            _ => (acc.len() + step - n) / step.max(1),
+        };
+        self.apply_each(
+            isa,
+            q,
+            c0,
+            total,
+            n,
+            rows,
+            |j| &acc[j * step..][..n],
+            oq,
+            out,
+            stride,
+        )
+    }
+
+    /// The body of [`ChannelParams::apply_px`]: `rows` pixels, pixel `j`'s sums `row(j)`.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn apply_each<'a, I: Isa, B: Act>(
+        &mut self,
+        isa: I,
+        q: &ChannelQuant<'_>,
+        c0: usize,
+        total: usize,
+        n: usize,
+        rows: usize,
+        row: impl Fn(usize) -> &'a [i32],
+        oq: &OutQuant,
+        out: &mut [B],
+        stride: usize,
+    ) {
         self.ensure(q, c0, n, total, oq.out_zp);
         let (k, len) = (c0 - self.base, self.len);
         let (m, mask) = (written(&self.m, len, k, n), written(&self.mask, len, k, n));
@@ -373,8 +440,8 @@ impl ChannelParams {
             written(&self.right, len, k, n),
         );
         let rmul = written(&self.rmul, len, k, n);
-        for (j, a) in acc.iter().enumerate() {
-            let (a, o) = (&a[..n], &mut out[j * stride..][..n]);
+        for j in 0..rows {
+            let (a, o) = (row(j), &mut out[j * stride..][..n]);
             if self.lean {
                 let done = isa.requant_lean_groups(a, m, left, right, rmul, mask, oq, o);
                 for i in done..n {
