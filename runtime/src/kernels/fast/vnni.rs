@@ -66,6 +66,20 @@ pub(super) fn blocks(s: &ConvShape) -> usize {
     s.cout.div_ceil(16)
 }
 
+/// Blocks whose weights are interleaved group by group: a sweep of 4 (or 8) blocks then
+/// reads one (or two) sequential streams rather than one per block, which the prefetchers
+/// follow better (the 1280 -> 512 layer streams 655 KB a step).
+const QUAD: usize = 4;
+
+/// Where block `b` of `nb` starts in the prepared weights (bytes; its group 0) and the
+/// bytes between its groups: blocks go in regions of [`QUAD`] (the last one of `nb % 4`),
+/// each region's blocks side by side within each group.
+pub(super) fn block_at(nb: usize, groups: usize, b: usize) -> (usize, usize) {
+    let q0 = b / QUAD * QUAD;
+    let width = (nb - q0).min(QUAD);
+    (q0 * groups * 64 + (b - q0) * 64, width * 64)
+}
+
 /// The i16 entries [`prepare`] writes for `s` (0 where neither [`conv`] nor
 /// `vnni_window::conv` takes it): each block's 16 weight sums (i32), then the weights,
 /// block by block, group by group.
@@ -77,7 +91,8 @@ pub fn entries(s: &ConvShape) -> usize {
 }
 
 /// The weights of `s` (rows `w`, `[cout][kh][kw][cin]`) prepared into `out` ([`entries`]
-/// long), zeros past each group's inputs and the channels.
+/// long; block by block as [`block_at`] places them), zeros past each group's inputs and
+/// the channels.
 pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
     let n = entries(s);
     if n == 0 {
@@ -106,7 +121,8 @@ pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
         let (b, j) = (co / 16, co % 16);
         for (f, &v) in row.iter().enumerate() {
             let (gi, i) = at(f);
-            wb[(b * g + gi) * 64 + 4 * j + i] = v as u8;
+            let (at, gstride) = block_at(blocks(s), g, b);
+            wb[at + gi * gstride + 4 * j + i] = v as u8;
         }
     }
 }
@@ -176,6 +192,7 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
         hi: hi.as_ptr(),
         step: row_step,
         groups: g,
+        blocks: nb,
         w: wb.as_ptr(),
         base: &base,
     };
@@ -244,12 +261,13 @@ fn planes<A: Act>(s: &ConvShape, x: &[A], zp: i32, lo: &mut [u8], hi: &mut [u8])
 }
 
 /// What [`rows`] reads: the planes, the bytes between output rows' fields, the groups of
-/// a field, the prepared weights and the corrected biases.
+/// a field, the blocks, the prepared weights and the corrected biases.
 struct Planes<'a> {
     lo: *const u8,
     hi: *const u8,
     step: usize,
     groups: usize,
+    blocks: usize,
     w: *const u8,
     base: &'a [i32; COUT + 16],
 }
@@ -305,12 +323,16 @@ unsafe fn sweep<const R: usize, const P: usize, const NB: usize>(
     acc: &mut [[i32; COUT + 16]; 3],
 ) {
     // SAFETY: as the caller states: group `g` of row `k` is 4 bytes at `at + k step + 4 g`
-    // of each plane, the weights of block `b`, group `g` 64 bytes at `(b g_n + g) 64`.
+    // of each plane, the weights of block `b`, group `g` 64 bytes where `block_at` says.
     unsafe {
         let mut s = [[[_mm512_setzero_si512(); NB]; P]; R];
         let planes = [p.lo, p.hi];
-        let bstride = 64 * p.groups;
-        let w0 = p.w.add(b0 * bstride);
+        let mut wp = [p.w; NB];
+        let mut gs = [0usize; NB];
+        for (b, (w, g)) in wp.iter_mut().zip(&mut gs).enumerate() {
+            let (at, gstride) = block_at(p.blocks, p.groups, b0 + b);
+            (*w, *g) = (p.w.add(at), gstride);
+        }
         for g in 0..p.groups {
             let mut x = [[_mm512_setzero_si512(); P]; R];
             for (k, xk) in x.iter_mut().enumerate() {
@@ -320,7 +342,7 @@ unsafe fn sweep<const R: usize, const P: usize, const NB: usize>(
                 }
             }
             for b in 0..NB {
-                let w = _mm512_loadu_si512(w0.add(b * bstride + 64 * g) as *const _);
+                let w = _mm512_loadu_si512(wp[b].add(g * gs[b]) as *const _);
                 for k in 0..R {
                     for pl in 0..P {
                         s[k][pl][b] = _mm512_dpbusd_epi32(s[k][pl][b], x[k][pl], w);

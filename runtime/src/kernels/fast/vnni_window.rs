@@ -11,7 +11,7 @@
 //! into the biases once per call (`vnni::corrected_biases`), and the padding, `u(zp)`,
 //! cancels: the reference's bits.
 
-use super::vnni::{blocks, corrected_biases, groups, row_groups, COUT};
+use super::vnni::{block_at, blocks, corrected_biases, groups, row_groups, COUT};
 use super::Avx512;
 use crate::kernels::dot::transposed::ROW;
 use crate::kernels::requant::{ChannelParams, BLOCK};
@@ -97,7 +97,6 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
     let t = Tile {
         offs: &offs[..g],
         step: s.stride * s.cin,
-        wstride: 64 * g,
     };
     let mut rq = ChannelParams::new();
     let mut acc = [[0i32; ROW]; PX];
@@ -109,18 +108,24 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
                 let n = (s.wo - ox).min(PX);
                 let at = (oy * s.stride * wp + ox * s.stride) * s.cin;
                 for b in c0 / 16..(c0 + nc).div_ceil(16) {
-                    let (w, bias) = (&wb[b * t.wstride..], &base[16 * b..16 * b + 16]);
+                    let (at_w, gstride) = block_at(nb, g, b);
+                    let w = Weights {
+                        w: &wb[at_w..],
+                        gstride,
+                    };
+                    let bias = &base[16 * b..16 * b + 16];
                     let col = 16 * b - c0;
                     // SAFETY: AVX-512 VNNI by the contract; pixel `ox + r`'s groups read 4
                     // bytes at `at + r step + offs[k]`, at most its window's last row's
                     // start plus `4 rg <= kw cin + 3`, inside the `len` plane bytes; the
-                    // weights `64 g` bytes of block `b`.
+                    // weights of block `b` (`sweep` checks them against `w`).
                     unsafe {
                         let p = plane.as_ptr().add(at);
                         let mut r = 0;
                         for chunk in [16usize, 8, 4, 2, 1] {
                             while r + chunk <= n {
                                 let p = p.add(r * t.step);
+                                let w = &w;
                                 let a = &mut acc[r..r + chunk];
                                 match chunk {
                                     16 => sweep::<16>(&t, p, w, bias, col, a),
@@ -143,12 +148,17 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
     true
 }
 
-/// What [`sweep`] reads besides its pixels: the groups' offsets, the bytes between
-/// neighbouring output pixels, and between blocks' weights.
+/// What [`sweep`] reads besides its pixels and weights: the groups' offsets and the bytes
+/// between neighbouring output pixels.
 struct Tile<'a> {
     offs: &'a [usize],
     step: usize,
-    wstride: usize,
+}
+
+/// One block's prepared weights: group `k` at `w[k gstride..][..64]` (`vnni::block_at`).
+struct Weights<'a> {
+    w: &'a [u8],
+    gstride: usize,
 }
 
 /// `R` neighbouring output pixels (the first's bytes at `p`, the next `t.step` on) against
@@ -161,17 +171,18 @@ struct Tile<'a> {
 unsafe fn sweep<const R: usize>(
     t: &Tile<'_>,
     p: *const u8,
-    w: &[u8],
+    w: &Weights<'_>,
     bias: &[i32],
     col: usize,
     acc: &mut [[i32; ROW]],
 ) {
-    assert!(acc.len() == R && bias.len() == 16 && col + 16 <= ROW && w.len() >= 64 * t.offs.len());
-    // SAFETY: as the caller states; the weight loads read `64 k + 64 <= w.len()` bytes.
+    let last = t.offs.len().saturating_sub(1) * w.gstride + 64;
+    assert!(acc.len() == R && bias.len() == 16 && col + 16 <= ROW && w.w.len() >= last);
+    // SAFETY: as the caller states; the weight loads read up to `last <= w.w.len()` bytes.
     unsafe {
         let mut s = [_mm512_setzero_si512(); R];
         for (k, &o) in t.offs.iter().enumerate() {
-            let wv = _mm512_loadu_si512(w.as_ptr().add(64 * k) as *const _);
+            let wv = _mm512_loadu_si512(w.w.as_ptr().add(k * w.gstride) as *const _);
             let q = p.add(o);
             for (r, sr) in s.iter_mut().enumerate() {
                 let x = _mm512_set1_epi32((q.add(r * t.step) as *const i32).read_unaligned());
