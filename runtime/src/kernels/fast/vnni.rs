@@ -178,14 +178,23 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
         planes(s, x, oq.in_zp, lo, hi);
         (&*lo, &*hi)
     };
-    let mut base = [0i32; COUT + 16];
+    // The biases and sums on the stack are written before they are read, so not zeroed (a
+    // 16 KiB fill per call cost about a microsecond a step over the layers).
+    let mut base = MaybeUninit::<[i32; COUT + 16]>::uninit();
     let flip = match wide {
         true => 32768i32,
         false => 128i32.wrapping_add(oq.in_zp),
     };
-    corrected_biases(q, sums, flip, &mut base[..s.cout]);
+    // SAFETY: `16 nb <= COUT + 16` elements, all written here (the padding channels 0).
+    let base: &[i32] = unsafe {
+        let b = core::slice::from_raw_parts_mut(base.as_mut_ptr() as *mut i32, 16 * nb);
+        b[s.cout..].fill(0);
+        corrected_biases(q, sums, flip, &mut b[..s.cout]);
+        b
+    };
     let mut rq = ChannelParams::new();
-    let mut acc = [[0i32; COUT + 16]; 3];
+    let mut acc = MaybeUninit::<[[i32; COUT + 16]; 3]>::uninit();
+    let ap = acc.as_mut_ptr() as *mut i32;
     let row_step = s.stride * s.cin;
     let p = Planes {
         lo: lo.as_ptr(),
@@ -194,7 +203,7 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
         groups: g,
         blocks: nb,
         w: wb.as_ptr(),
-        base: &base,
+        base,
     };
     let mut r = 0;
     while r < s.ho {
@@ -206,15 +215,17 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
         // weights `64 g nb` bytes of `wb`.
         unsafe {
             match (n, wide) {
-                (1, false) => rows::<1, 1>(&p, at, nb, &mut acc),
-                (1, true) => rows::<1, 2>(&p, at, nb, &mut acc),
-                (2, false) => rows::<2, 1>(&p, at, nb, &mut acc),
-                (2, true) => rows::<2, 2>(&p, at, nb, &mut acc),
-                (_, false) => rows::<3, 1>(&p, at, nb, &mut acc),
-                (_, true) => rows::<3, 2>(&p, at, nb, &mut acc),
+                (1, false) => rows::<1, 1>(&p, at, nb, ap),
+                (1, true) => rows::<1, 2>(&p, at, nb, ap),
+                (2, false) => rows::<2, 1>(&p, at, nb, ap),
+                (2, true) => rows::<2, 2>(&p, at, nb, ap),
+                (_, false) => rows::<3, 1>(&p, at, nb, ap),
+                (_, true) => rows::<3, 2>(&p, at, nb, ap),
             }
         }
-        for (k, a) in acc.iter().enumerate().take(n) {
+        for k in 0..n {
+            // SAFETY: the sweeps wrote row `k`'s `16 nb` sums.
+            let a = unsafe { core::slice::from_raw_parts(ap.add(k * (COUT + 16)), 16 * nb) };
             let o = &mut out[(r + k) * s.cout..][..s.cout];
             for c0 in (0..s.cout).step_by(BLOCK) {
                 let nc = (s.cout - c0).min(BLOCK);
@@ -269,20 +280,22 @@ struct Planes<'a> {
     groups: usize,
     blocks: usize,
     w: *const u8,
-    base: &'a [i32; COUT + 16],
+    base: &'a [i32],
 }
 
 /// The sums of `R` output rows (fields at `at + k step` in the planes; `P` planes) over all
-/// `nb` blocks into `acc[k]`: blocks in sweeps of as many as the registers hold.
+/// `nb` blocks into row `k` of `acc` (rows `COUT + 16` apart): blocks in sweeps of as many
+/// as the registers hold.
 ///
 /// # Safety
-/// AVX-512F/BW/VNNI; the reads in range as [`conv`] states.
+/// AVX-512F/BW/VNNI; the reads in range as [`conv`] states; `acc` valid for writes of `R`
+/// rows of `COUT + 16`.
 #[inline(always)]
 unsafe fn rows<const R: usize, const P: usize>(
     p: &Planes<'_>,
     at: usize,
     nb: usize,
-    acc: &mut [[i32; COUT + 16]; 3],
+    acc: *mut i32,
 ) {
     let mut b = 0;
     // SAFETY: as the caller states.
@@ -320,7 +333,7 @@ unsafe fn sweep<const R: usize, const P: usize, const NB: usize>(
     p: &Planes<'_>,
     at: usize,
     b0: usize,
-    acc: &mut [[i32; COUT + 16]; 3],
+    acc: *mut i32,
 ) {
     // SAFETY: as the caller states: group `g` of row `k` is 4 bytes at `at + k step + 4 g`
     // of each plane, the weights of block `b`, group `g` 64 bytes where `block_at` says.
@@ -360,7 +373,7 @@ unsafe fn sweep<const R: usize, const P: usize, const NB: usize>(
                 if P == 2 {
                     v = _mm512_add_epi32(v, _mm512_slli_epi32(sk[P - 1][b], 8));
                 }
-                _mm512_storeu_si512(acc[k].as_mut_ptr().add(c) as *mut _, v);
+                _mm512_storeu_si512(acc.add(k * (COUT + 16) + c) as *mut _, v);
             }
         }
     }
