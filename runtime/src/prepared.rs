@@ -6,10 +6,12 @@
 //! pairs with 16 output channels side by side (`kernels::fast::prepare`), which the SSE2 and
 //! AVX2 kernels sweep with one broadcast and one `pmaddwd` per 8 channels and no horizontal
 //! sums; each depthwise one's taps go in pairs interleaved as the AVX2 kernel's
-//! `vpmaddwd` reads them. Where the CPU has AVX-512 VNNI, the one-column layers (the Conv1d,
-//! and every fully connected layer with an activation output, as `[1, n]`) also get their
-//! int8 rows 16 channels side by side in groups of four inputs, as `vpdpbusd` reads them,
-//! after their channels' weight sums (`kernels::fast::prepare_fc`; `fast/vnni.rs`).
+//! `vpmaddwd` reads them. Where the CPU has AVX-512 VNNI, every dense layer (the convolutions,
+//! and every fully connected layer with an activation output, as `[1, n]`:
+//! `kernels::fast::prepare_fc`) also gets its int8 rows 16 channels side by side in groups of
+//! four inputs, as `vpdpbusd` reads them, after its channels' weight sums (`fast/vnni.rs`),
+//! and every depthwise one its taps in channel-ordered pairs after its sums
+//! (`fast/depthwise_avx512.rs`).
 //! Repacking on every step instead would cost as much as the layer. The region
 //! follows the activations in the caller's arena, op after op in file order, and
 //! [`crate::Policy::arena_bytes`] counts it. Other targets prepare nothing: their kernels

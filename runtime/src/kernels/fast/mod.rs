@@ -11,9 +11,11 @@
 //! Conv1d among them, and the choice of strategy), `packed.rs` (x86_64: dense convolutions
 //! against weights prepared in channels-in-lanes order; `strip.rs`, its stem by input
 //! rows), `depthwise_x86.rs` (AVX2 against taps prepared in pairs; `depthwise_avx512.rs`,
-//! two taps of 16 channels per `vpdpwssd`), `vnni.rs` (AVX-512 VNNI: the fully connected
-//! layers and the Conv1d, unsigned activation bytes by `vpdpbusd` against int8 weights
-//! prepared 16 channels side by side), `pointwise.rs`, `depthwise.rs` (on the
+//! two taps of 16 channels per `vpdpwssd` on a zero-point-padded copy of the input),
+//! `vnni.rs` (AVX-512 VNNI: the fully connected layers and the Conv1d, unsigned activation
+//! bytes by `vpdpbusd` against int8 weights prepared 16 channels side by side;
+//! `vnni_window.rs`, the windowed ones on int8 activations, the stem among them),
+//! `pointwise.rs`, `depthwise.rs` (on the
 //! Cortex-M4 by tap pairs, `dot/arm_dw_pairs.rs`), `fc.rs`, `add.rs`, `lut.rs` (the int16
 //! table lookup by word loads, the Cortex-M4's int8 one four a word; `lut_x86.rs`, by
 //! gathers);
