@@ -220,9 +220,19 @@ impl ChannelParams {
     }
 
     /// Makes sure channels `[c0, c0 + n)` are decoded (loading from `c0` up to `BLOCK`
-    /// channels of the `total` when they are not). `n <= BLOCK`.
+    /// channels of the `total` when they are not). `n <= BLOCK`. Without `dsp` (a path with
+    /// no DSP requantization: every one but the Cortex-M4's) the DSP formula's constants are
+    /// not decoded and `self.dsp` is false, so nothing reads them.
     #[inline(always)]
-    fn ensure(&mut self, q: &ChannelQuant<'_>, c0: usize, n: usize, total: usize, zp: i32) {
+    fn ensure(
+        &mut self,
+        q: &ChannelQuant<'_>,
+        c0: usize,
+        n: usize,
+        total: usize,
+        zp: i32,
+        dsp: bool,
+    ) {
         if c0 >= self.base && c0 + n <= self.base + self.len && (!FOLD_ZP || zp == self.zp) {
             return;
         }
@@ -231,10 +241,16 @@ impl ChannelParams {
         let mult = &q.multiplier[4 * c0..4 * (c0 + len)];
         let shift = &q.shift[c0..c0 + len];
         self.lean = true;
-        self.dsp = true;
+        self.dsp = dsp;
         for (j, (m, &s)) in mult.chunks_exact(4).zip(shift).enumerate().take(BLOCK) {
             let m = i32::from_le_bytes([m[0], m[1], m[2], m[3]]);
             let s = s as i8 as i32;
+            if !dsp {
+                // Off the Cortex-M4 (where `FOLD_ZP` is false): the general entries alone.
+                self.lean &= m >= 0;
+                self.general_one(j, m, s);
+                continue;
+            }
             let right = (-s).clamp(0, 31) as u32;
             let khi = 1i32.wrapping_shl(right.wrapping_sub(2));
             // The high word is within about ±1.5 * 2^30; with the zero point's `zp 2^sh`
@@ -297,12 +313,12 @@ impl ChannelParams {
         out: &mut [B],
     ) {
         let n = acc.len();
-        self.ensure(q, c0, n, total, oq.out_zp);
+        self.ensure(q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
         let k = c0 - self.base;
         let len = self.len;
         let out = &mut out[..n];
-        let dk = written(&self.dsp_k, len, k, n);
         if I::DSP_REQUANT && self.dsp {
+            let dk = written(&self.dsp_k, len, k, n);
             #[cfg(reins_arm_dsp)]
             arm_dsp::run(acc, dk, oq, out);
             #[cfg(not(reins_arm_dsp))]
@@ -329,13 +345,8 @@ impl ChannelParams {
             // rest one at a time.
             let done = isa.requant_lean_groups(acc, m, left, right, rmul, mask, oq, out);
             for j in done..n {
-                out[j] = B::put(if self.dsp && !FOLD_ZP {
-                    let [m, khi, sh] = dk[j];
-                    requant_dsp(acc[j], m, khi, sh as u32, oq)
-                } else {
-                    let (l, r) = (left[j] as u32, right[j] as u32);
-                    requant_lean(acc[j], m[j], l, r, mask[j], oq)
-                });
+                let (l, r) = (left[j] as u32, right[j] as u32);
+                out[j] = B::put(requant_lean(acc[j], m[j], l, r, mask[j], oq));
             }
         } else {
             for j in 0..n {
@@ -432,7 +443,7 @@ impl ChannelParams {
         out: &mut [B],
         stride: usize,
     ) {
-        self.ensure(q, c0, n, total, oq.out_zp);
+        self.ensure(q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
         let (k, len) = (c0 - self.base, self.len);
         let (m, mask) = (written(&self.m, len, k, n), written(&self.mask, len, k, n));
         let (left, right) = (
