@@ -175,7 +175,7 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
     let (lo, hi) = unsafe {
         let lo = core::slice::from_raw_parts_mut(lo.as_mut_ptr() as *mut u8, len);
         let hi = core::slice::from_raw_parts_mut(hi.as_mut_ptr() as *mut u8, len);
-        planes(s, x, oq.in_zp, lo, hi);
+        byte_planes(s, x, oq.in_zp, (padded_rows(s), 1), lo, Some(hi));
         (&*lo, &*hi)
     };
     // The biases and sums on the stack are written before they are read, so not zeroed (a
@@ -237,36 +237,48 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
     true
 }
 
-/// Writes the padded input of `s` as unsigned bytes: int8 `x + 128` into `lo`; int16
-/// `x + 32768` split into `lo` (low bytes) and `hi` (high); padding rows and the last
-/// bytes (past the input, at most a group's three) the zero point's.
+/// Writes the input of `s` padded to `hp` rows of `wp` columns (of `cin`) as unsigned bytes:
+/// int8 `x + 128` into `lo`; int16 `x + 32768` split into `lo` (low bytes) and `hi` (high,
+/// where given; an int16 input needs it). The padding, and every byte past the padded rows
+/// (the groups' overhang), the zero point's; `hi` written whole for either type.
+/// Shared by this file's one-column layers (`wp = 1`) and `vnni_window.rs`.
 #[inline(always)]
-fn planes<A: Act>(s: &ConvShape, x: &[A], zp: i32, lo: &mut [u8], hi: &mut [u8]) {
-    let wide = A::as_i16(x).is_some();
-    let u = |v: i32| match wide {
+pub(super) fn byte_planes<A: Act>(
+    s: &ConvShape,
+    x: &[A],
+    zp: i32,
+    (hp, wp): (usize, usize),
+    lo: &mut [u8],
+    mut hi: Option<&mut [u8]>,
+) {
+    let u = |v: i32| match A::as_i16(x).is_some() {
         true => (v as u16 ^ 0x8000) as u32,
         false => (v as u8 ^ 0x80) as u32,
     };
-    let (zl, zh) = (u(zp) as u8, (u(zp) >> 8) as u8);
-    // Both planes written whole (an int8 input's `hi` is never read but is handed out).
-    lo.fill(zl);
-    hi.fill(zh);
-    let rows = padded_rows(s);
-    let (first, last) = (s.pad_h.min(rows), (s.pad_h + s.h).min(rows));
-    if first >= last {
+    lo.fill(u(zp) as u8);
+    if let Some(hi) = hi.as_deref_mut() {
+        hi.fill((u(zp) >> 8) as u8);
+    }
+    let row = wp * s.cin;
+    let (c0, c1) = (s.pad_w.min(wp), (s.pad_w + s.w).min(wp));
+    if c0 >= c1 || row == 0 {
         return;
     }
-    let src = &x[(first - s.pad_h) * s.cin..(last - s.pad_h) * s.cin];
-    let at = first * s.cin;
-    let (l, h) = (&mut lo[at..at + src.len()], &mut hi[at..at + src.len()]);
-    if let Some(x16) = A::as_i16(src) {
-        for ((l, h), v) in l.iter_mut().zip(h.iter_mut()).zip(x16) {
-            let u = *v as u16 ^ 0x8000;
-            (*l, *h) = (u as u8, (u >> 8) as u8);
-        }
-    } else if let Some(x8) = A::as_i8(src) {
-        for (l, v) in l.iter_mut().zip(x8) {
-            *l = *v as u8 ^ 0x80;
+    for py in s.pad_h..(s.pad_h + s.h).min(hp) {
+        let iy = py - s.pad_h;
+        let src = &x[(iy * s.w + c0 - s.pad_w) * s.cin..][..(c1 - c0) * s.cin];
+        let at = py * row + c0 * s.cin;
+        let l = &mut lo[at..at + src.len()];
+        if let Some(x8) = A::as_i8(src) {
+            for (l, v) in l.iter_mut().zip(x8) {
+                *l = *v as u8 ^ 0x80;
+            }
+        } else if let (Some(x16), Some(hi)) = (A::as_i16(src), hi.as_deref_mut()) {
+            let h = &mut hi[at..at + src.len()];
+            for ((l, h), v) in l.iter_mut().zip(h.iter_mut()).zip(x16) {
+                let u = *v as u16 ^ 0x8000;
+                (*l, *h) = (u as u8, (u >> 8) as u8);
+            }
         }
     }
 }

@@ -11,7 +11,7 @@
 //! into the biases once per call (`vnni::corrected_biases`), and the padding, `u(zp)`,
 //! cancels: the reference's bits.
 
-use super::vnni::{block_at, blocks, corrected_biases, groups, row_groups, COUT};
+use super::vnni::{block_at, blocks, byte_planes, corrected_biases, groups, row_groups, COUT};
 use super::Avx512;
 use crate::kernels::dot::transposed::ROW;
 use crate::kernels::requant::{ChannelParams, BLOCK};
@@ -80,10 +80,10 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
     let (sums, wb) = wb.split_at(64 * nb);
     let mut plane = MaybeUninit::<[u8; PLANE]>::uninit();
     let len = hp * wp * s.cin + 4;
-    // SAFETY: `len <= PLANE` (`takes`); `fill` writes all `len` bytes.
+    // SAFETY: `len <= PLANE` (`takes`); `byte_planes` writes all `len` bytes.
     let plane = unsafe {
         let p = core::slice::from_raw_parts_mut(plane.as_mut_ptr() as *mut u8, len);
-        fill(s, x8, oq.in_zp, wp, p);
+        byte_planes(s, x8, oq.in_zp, (hp, wp), p, None);
         &*p
     };
     let mut base = [0i32; COUT + 16];
@@ -192,27 +192,6 @@ unsafe fn sweep<const R: usize>(
         let b = _mm512_loadu_si512(bias.as_ptr() as *const _);
         for (a, sr) in acc.iter_mut().zip(s) {
             _mm512_storeu_si512(a.as_mut_ptr().add(col) as *mut _, _mm512_add_epi32(sr, b));
-        }
-    }
-}
-
-/// The padded input as unsigned bytes `x + 128`, row by row (`wp` columns of `cin`), the
-/// padding and the last 4 bytes `zp + 128`.
-#[inline(always)]
-fn fill(s: &ConvShape, x: &[i8], zp: i32, wp: usize, plane: &mut [u8]) {
-    plane.fill(zp as u8 ^ 0x80);
-    let row = wp * s.cin;
-    let (c0, c1) = (s.pad_w.min(wp), (s.pad_w + s.w).min(wp));
-    if c0 >= c1 {
-        return;
-    }
-    let hp = (plane.len() - 4) / row;
-    for py in s.pad_h..(s.pad_h + s.h).min(hp) {
-        let iy = py - s.pad_h;
-        let src = &x[(iy * s.w + c0 - s.pad_w) * s.cin..][..(c1 - c0) * s.cin];
-        let dst = &mut plane[py * row + c0 * s.cin..][..src.len()];
-        for (d, v) in dst.iter_mut().zip(src) {
-            *d = *v as u8 ^ 0x80;
         }
     }
 }
