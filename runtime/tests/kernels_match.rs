@@ -409,12 +409,13 @@ fn run_add<A: Act>(c: &Add, k: Option<Fast>) -> Vec<A> {
 /// (`$k = Some(..)`) gives the output it gives with the reference kernels (`$k = None`), bit
 /// for bit.
 macro_rules! same_bits {
-    ($($name:ident: $strategy:expr => |$case:ident, $k:ident| $run:expr;)*) => {
+    ($($(#[$meta:meta])* $name:ident: $strategy:expr => |$case:ident, $k:ident| $run:expr;)*) => {
         proptest! {
             // A handful under Miri, which checks the memory accesses rather than the arithmetic.
             #![proptest_config(ProptestConfig::with_cases(if MIRI { 2 } else { 160 }))]
             $(
                 #[test]
+                $(#[$meta])*
                 fn $name($case in $strategy) {
                     let reference = {
                         let $k: Option<Fast> = None;
@@ -456,13 +457,23 @@ same_bits! {
     depthwise_i16_to_i8_prepared: conv_case(true, false) => |c, k| run_conv_prepared::<i16, i8>(&c, true, k);
     conv2d_i16_wide_prepared: wide_conv_case() => |c, k| run_conv_prepared::<i16, i16>(&c, false, k);
     conv2d_i8_to_i16_wide_prepared: wide_conv_case() => |c, k| run_conv_prepared::<i8, i16>(&c, false, k);
+    #[cfg_attr(miri, ignore = "repeats conv2d_prepared's paths under Miri, for minutes")]
     conv2d_wide_prepared: wide_conv_case() => |c, k| run_conv_prepared::<i8, i8>(&c, false, k);
+    // The AVX-512 VNNI layouts' cases. Under Miri (no AVX-512, so nothing of theirs is
+    // prepared) they would only repeat the cases above on the same paths, for minutes.
+    #[cfg_attr(miri, ignore = "repeats conv1d on Miri's paths (no AVX-512 VNNI under Miri)")]
     conv1d_prepared: conv_case(false, true) => |c, k| run_conv_prepared::<i8, i8>(&c, false, k);
+    #[cfg_attr(miri, ignore = "repeats conv1d_i16 on Miri's paths (no AVX-512 VNNI under Miri)")]
     conv1d_i16_to_i8_prepared: conv_case(false, true) => |c, k| run_conv_prepared::<i16, i8>(&c, false, k);
+    #[cfg_attr(miri, ignore = "repeats conv1d_i16 on Miri's paths (no AVX-512 VNNI under Miri)")]
     conv1d_i16_wide_prepared: wide_conv1d_case() => |c, k| run_conv_prepared::<i16, i16>(&c, false, k);
+    #[cfg_attr(miri, ignore = "repeats conv1d on Miri's paths (no AVX-512 VNNI under Miri)")]
     conv1d_wide_prepared: wide_conv1d_case() => |c, k| run_conv_prepared::<i8, i8>(&c, false, k);
+    #[cfg_attr(miri, ignore = "repeats fc_i8 on Miri's paths (no AVX-512 VNNI under Miri)")]
     fc_prepared: fc_case() => |c, k| run_fc_prepared::<i8, i8>(&c, k);
+    #[cfg_attr(miri, ignore = "repeats fc_i16 on Miri's paths (no AVX-512 VNNI under Miri)")]
     fc_i16_prepared: fc_case() => |c, k| run_fc_prepared::<i16, i16>(&c, k);
+    #[cfg_attr(miri, ignore = "repeats fc_i16 on Miri's paths (no AVX-512 VNNI under Miri)")]
     fc_i16_to_i8_prepared: fc_case() => |c, k| run_fc_prepared::<i16, i8>(&c, k);
 }
 
