@@ -89,6 +89,32 @@ impl Isa for Avx512 {
         out
     }
 
+    #[inline(always)]
+    fn decode_wide(
+        self,
+        q: &crate::kernels::ChannelQuant<'_>,
+        c0: usize,
+        len: usize,
+        w: &mut crate::kernels::requant::avx512::Wide,
+    ) -> bool {
+        // SAFETY: this CPU has AVX-512F/BW (`self` exists).
+        unsafe { crate::kernels::requant::avx512::decode(q, c0, len, w) }
+    }
+
+    #[inline(always)]
+    fn requant_wide<B: Act>(
+        self,
+        acc: &[i32],
+        w: &crate::kernels::requant::avx512::Wide,
+        k: usize,
+        oq: &OutQuant,
+        out: &mut [B],
+    ) {
+        // SAFETY: this CPU has AVX-512F/BW (`self` exists); `w` was decoded by `decode_wide`
+        // for the block that `ChannelParams` hands `k` into.
+        unsafe { crate::kernels::requant::avx512::right16(acc, w, k, oq, out) }
+    }
+
     /// Groups of 16 channels (`requant/avx512.rs`), then one of 8 (AVX2's).
     #[inline(always)]
     fn requant_lean_groups<B: Act>(

@@ -302,4 +302,37 @@ pub(crate) trait Isa: Copy {
         let _ = (acc, m, left, right, rmul, mask, oq, out);
         0
     }
+
+    /// Decodes channels `c0..c0 + len` of `q` for [`Isa::requant_wide`], or false (the
+    /// block then takes the lean or general formulas): AVX-512 alone has the wide formula
+    /// (`requant::avx512::right16`).
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn decode_wide(
+        self,
+        q: &crate::kernels::ChannelQuant<'_>,
+        c0: usize,
+        len: usize,
+        w: &mut crate::kernels::requant::avx512::Wide,
+    ) -> bool {
+        let _ = (q, c0, len, w);
+        false
+    }
+
+    /// Requantizes `acc` (channels `k..` of the block [`Isa::decode_wide`] decoded into `w`)
+    /// into `out`. Reached only for a block that `decode_wide` accepted, which an
+    /// instruction set without the wide formula never does.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn requant_wide<B: Act>(
+        self,
+        acc: &[i32],
+        w: &crate::kernels::requant::avx512::Wide,
+        k: usize,
+        oq: &OutQuant,
+        out: &mut [B],
+    ) {
+        let _ = (acc, w, k, oq, out);
+        unreachable!("a block is wide only where decode_wide accepted it")
+    }
 }

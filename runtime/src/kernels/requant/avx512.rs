@@ -6,12 +6,18 @@
 //! - with an output zero point of 0 (every int16 tensor) the `saturating_add(zp)` is the
 //!   identity, so the clamp to ±2^24 that makes the plain add exact elsewhere is skipped.
 //!
+//! Where a block's multipliers are non-negative and its shifts right ones (every exporter
+//! file's), [`decode`] decodes it 16 channels at a time and [`right16`] requantizes by one
+//! 64-bit multiply-add and shift per lane instead.
+//!
 //! The store narrows with `vpmovsdw`/`vpmovsdb` (saturating), exact on values already clamped
 //! to the output's range. Inlined into the `#[target_feature]` entries of `fast/avx512.rs` and
 //! called only through an `Avx512` marker (which exists only where the CPU has AVX-512F/BW).
 
-use crate::kernels::{Act, OutQuant};
+use super::BLOCK;
+use crate::kernels::{Act, ChannelQuant, OutQuant};
 use core::arch::x86_64::*;
+use core::mem::MaybeUninit;
 
 /// [`super::requant_lean`] on 16 channels per step; returns how many were done (a multiple
 /// of 16).
@@ -98,4 +104,169 @@ pub(crate) unsafe fn lean16<B: Act>(
         }
     }
     groups * 16
+}
+
+/// One block's channels decoded for [`right16`]: per channel the multiplier `m`, the 64-bit
+/// nudge `k = 2^30 + [e >= 1] 2^(30 + e)`, the shift `31 + e` and the sign term `[e >= 1]
+/// 2^31`, where `e = min(-shift, 31)` is the right shift. Group `g` of 16 channels holds 64
+/// entries from `64 g`: for each of the four (at [`M`], [`K`], [`S`], [`SM`]) a vector of the
+/// group's even channels' 64-bit lanes, then one of its odd channels' (the order `vpmuldq`
+/// reads them in).
+pub(crate) struct Wide {
+    p: [MaybeUninit<i64>; 4 * BLOCK],
+}
+
+/// Offsets of the four parameters within a [`Wide`] group (side by side: a group's eight
+/// loads read one run of 512 bytes).
+const M: usize = 0;
+const K: usize = 16;
+const S: usize = 32;
+const SM: usize = 48;
+
+impl Wide {
+    pub(crate) const fn new() -> Wide {
+        Wide {
+            p: [MaybeUninit::uninit(); 4 * BLOCK],
+        }
+    }
+}
+
+/// Decodes channels `c0..c0 + len` of `q` (`len <= BLOCK`, `q` covering them) into `w`, 16
+/// at a time (the last group's lanes past `len` as multiplier 0, shift 0); false where one
+/// has a negative multiplier or a left shift ([`right16`]'s formula does not cover it).
+///
+/// # Safety
+/// The CPU must have AVX-512F and AVX-512BW. Call it from such an entry.
+#[inline(always)]
+pub(crate) unsafe fn decode(q: &ChannelQuant<'_>, c0: usize, len: usize, w: &mut Wide) -> bool {
+    assert!(len <= BLOCK && q.covers(c0 + len));
+    // SAFETY: AVX-512F/BW by the contract. Group g reads the multipliers' bytes `4 (c0 + 16 g
+    // + i)..` and the shifts' `c0 + 16 g + i` for the lanes `i` of its mask only (`16 g + i <
+    // len`, covered as asserted; masked-off lanes are not read) and writes 16 entries at `16 g`
+    // of each array, `16 g + 16 <= BLOCK`.
+    unsafe {
+        let zero = _mm512_setzero_si512();
+        let (low, thirty_one) = (_mm512_set1_epi64(0xFFFF_FFFF), _mm512_set1_epi64(31));
+        let (half, sign) = (_mm512_set1_epi64(1 << 30), _mm512_set1_epi64(1 << 31));
+        let one = _mm512_set1_epi64(1);
+        for g in 0..len.div_ceil(16) {
+            let lanes = (len - 16 * g).min(16);
+            let km = ((1u32 << lanes) - 1) as u16;
+            let c = c0 + 16 * g;
+            let mv = _mm512_maskz_loadu_epi32(km, q.multiplier.as_ptr().add(4 * c) as *const i32);
+            let sb = _mm512_maskz_loadu_epi8(km as u64, q.shift.as_ptr().add(c) as *const i8);
+            let sv = _mm512_cvtepi8_epi32(_mm512_castsi512_si128(sb));
+            if _mm512_cmplt_epi32_mask(mv, zero) | _mm512_cmpgt_epi32_mask(sv, zero) != 0 {
+                return false;
+            }
+            let e = _mm512_min_epi32(_mm512_sub_epi32(zero, sv), _mm512_set1_epi32(31));
+            let halves = [
+                (_mm512_and_si512(e, low), mv),
+                (_mm512_srli_epi64(e, 32), _mm512_srli_epi64(mv, 32)),
+            ];
+            for (h, (eh, mh)) in halves.into_iter().enumerate() {
+                let right = _mm512_cmpgt_epi64_mask(eh, zero);
+                let shift = _mm512_add_epi64(eh, thirty_one);
+                let big = _mm512_sllv_epi64(one, _mm512_sub_epi64(shift, one));
+                let k = _mm512_add_epi64(half, _mm512_maskz_mov_epi64(right, big));
+                let at = 64 * g + 8 * h;
+                let mut st = |field: usize, v: __m512i| {
+                    _mm512_storeu_si512(w.p.as_mut_ptr().add(at + field) as *mut _, v)
+                };
+                st(M, mh);
+                st(K, k);
+                st(S, shift);
+                st(SM, _mm512_maskz_mov_epi64(right, sign));
+            }
+        }
+    }
+    true
+}
+
+/// The clamped codes of `quant::requant` for `acc` (channels `k..k + acc.len()` of `w`'s
+/// block, `k` a multiple of 16, every one decoded) into `out`: per lane one 64-bit
+/// multiply-add and one arithmetic shift, `floor((acc m + k - [acc < 0] sm) / 2^s)`, which
+/// is SRDHM and the rounding divide by `2^e` in one (the derivation at
+/// [`super::requant_dsp`] and [`super::MbqmRight`], where `[acc < 0]` stands for `[y < 0]`
+/// from `e = 1`; `e = 0` is SRDHM alone). About 12 vector instructions a group of 16 where
+/// [`lean16`]'s two-step formula takes 21; the last partial group is masked.
+///
+/// # Safety
+/// The CPU must have AVX-512F and AVX-512BW (an `Avx512` entry); `w` decoded by [`decode`]
+/// for at least `k + acc.len()` channels rounded up to 16.
+#[inline(always)]
+pub(crate) unsafe fn right16<B: Act>(
+    acc: &[i32],
+    w: &Wide,
+    k: usize,
+    oq: &OutQuant,
+    out: &mut [B],
+) {
+    let n = acc.len().min(out.len());
+    assert!(k.is_multiple_of(16) && k + n.div_ceil(16) * 16 <= BLOCK);
+    // SAFETY: AVX-512F/BW by the contract. Group g reads and writes the lanes of its mask
+    // (`16 g + i < n`: inside `acc` and `out`) and reads 16 entries at `k + 16 g` of each of
+    // `w`'s arrays, inside BLOCK (asserted) and decoded (the contract).
+    unsafe {
+        let big = _mm512_set1_epi32(1 << 24);
+        let (zp, lo, hi) = (
+            _mm512_set1_epi32(oq.out_zp),
+            _mm512_set1_epi32(oq.min),
+            _mm512_set1_epi32(oq.max),
+        );
+        // The narrowing store saturates to the output type: a clamp to its own range is it.
+        let (clamp_lo, clamp_hi) = (oq.min > B::MIN, oq.max < B::MAX);
+        let ld =
+            |field: usize, at: usize| _mm512_loadu_si512(w.p.as_ptr().add(at + field) as *const _);
+        for g in 0..n.div_ceil(16) {
+            let lanes = (n - 16 * g).min(16);
+            let km = if lanes == 16 {
+                u16::MAX
+            } else {
+                ((1u32 << lanes) - 1) as u16
+            };
+            // A masked load is not forwarded the kernel's store of these sums just before
+            // (it waits for the store to reach the cache): whole groups load plainly.
+            let x = match lanes {
+                16 => _mm512_loadu_si512(acc.as_ptr().add(16 * g) as *const _),
+                _ => _mm512_maskz_loadu_epi32(km, acc.as_ptr().add(16 * g)),
+            };
+            // The odd channels' sums into the low dwords (`vpmuldq` reads those): a shuffle
+            // rather than a shift, which would compete with the multiplies for port 0.
+            let xo = _mm512_shuffle_epi32(x, _MM_PERM_DDBB);
+            let (e, o) = (4 * (k + 16 * g), 4 * (k + 16 * g) + 8);
+            let pe = _mm512_mul_epi32(x, ld(M, e));
+            let po = _mm512_mul_epi32(xo, ld(M, o));
+            let te = _mm512_add_epi64(
+                pe,
+                _mm512_sub_epi64(ld(K, e), _mm512_and_si512(x, ld(SM, e))),
+            );
+            let to = _mm512_add_epi64(
+                po,
+                _mm512_sub_epi64(ld(K, o), _mm512_and_si512(xo, ld(SM, o))),
+            );
+            let re = _mm512_srav_epi64(te, ld(S, e));
+            let ro = _mm512_srav_epi64(to, ld(S, o));
+            // The odd channels' results (low dwords of `ro`) into the odd lanes.
+            let mut q = _mm512_mask_shuffle_epi32(re, 0xAAAA, ro, _MM_PERM_CCAA);
+            if oq.out_zp != 0 {
+                // saturating_add(zp) then the clamp: clamping to ±2^24 first is the same.
+                let nbig = _mm512_sub_epi32(_mm512_setzero_si512(), big);
+                q = _mm512_add_epi32(_mm512_min_epi32(_mm512_max_epi32(q, nbig), big), zp);
+            }
+            if clamp_lo {
+                q = _mm512_max_epi32(q, lo);
+            }
+            if clamp_hi {
+                q = _mm512_min_epi32(q, hi);
+            }
+            let dst = out.as_mut_ptr().add(16 * g);
+            match (B::MAX > 127, lanes == 16) {
+                (true, true) => _mm256_storeu_si256(dst as *mut __m256i, _mm512_cvtsepi32_epi16(q)),
+                (true, false) => _mm512_mask_cvtsepi32_storeu_epi16(dst as *mut i16, km, q),
+                (false, true) => _mm_storeu_si128(dst as *mut __m128i, _mm512_cvtsepi32_epi8(q)),
+                (false, false) => _mm512_mask_cvtsepi32_storeu_epi8(dst as *mut i8, km, q),
+            }
+        }
+    }
 }

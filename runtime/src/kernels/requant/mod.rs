@@ -184,6 +184,12 @@ pub struct ChannelParams {
     /// `m`, `left`, `right`, `mask` and `rmul` are written for the block (the general and
     /// lean formulas' arrays).
     general: bool,
+    /// The block is decoded into `w` alone (AVX-512, `Isa::decode_wide`): every channel has
+    /// a non-negative multiplier and no left shift.
+    #[cfg(target_arch = "x86_64")]
+    wide: bool,
+    #[cfg(target_arch = "x86_64")]
+    w: avx512::Wide,
 }
 
 /// Entries `[k, k + n)` of `a`, whose `[0, len)` are initialised; panics past `len`.
@@ -216,7 +222,22 @@ impl ChannelParams {
             general: false,
             lean: false,
             dsp: false,
+            #[cfg(target_arch = "x86_64")]
+            wide: false,
+            #[cfg(target_arch = "x86_64")]
+            w: avx512::Wide::new(),
         }
+    }
+
+    /// Whether a wide block's groups of 16 line up with channel `c0` (always, for any other).
+    #[inline(always)]
+    fn aligned(&self, c0: usize) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            return (c0 - self.base).is_multiple_of(16);
+        }
+        let _ = c0;
+        true
     }
 
     /// Makes sure channels `[c0, c0 + n)` are decoded (loading from `c0` up to `BLOCK`
@@ -224,8 +245,10 @@ impl ChannelParams {
     /// no DSP requantization: every one but the Cortex-M4's) the DSP formula's constants are
     /// not decoded and `self.dsp` is false, so nothing reads them.
     #[inline(always)]
-    fn ensure(
+    #[allow(clippy::too_many_arguments)]
+    fn ensure<I: Isa>(
         &mut self,
+        isa: I,
         q: &ChannelQuant<'_>,
         c0: usize,
         n: usize,
@@ -233,11 +256,27 @@ impl ChannelParams {
         zp: i32,
         dsp: bool,
     ) {
-        if c0 >= self.base && c0 + n <= self.base + self.len && (!FOLD_ZP || zp == self.zp) {
+        if c0 >= self.base
+            && c0 + n <= self.base + self.len
+            && (!FOLD_ZP || zp == self.zp)
+            && self.aligned(c0)
+        {
             return;
         }
         self.zp = zp;
         let len = (total - c0).clamp(n, BLOCK);
+        #[cfg(target_arch = "x86_64")]
+        {
+            // Decoded by SIMD, 16 channels at a time, where the path has the wide formula:
+            // the scalar decoding below cost about 10 instructions a channel every call.
+            self.wide = isa.decode_wide(q, c0, len, &mut self.w);
+            if self.wide {
+                (self.base, self.len) = (c0, len);
+                (self.lean, self.dsp, self.general) = (true, false, false);
+                return;
+            }
+        }
+        let _ = isa;
         let mult = &q.multiplier[4 * c0..4 * (c0 + len)];
         let shift = &q.shift[c0..c0 + len];
         self.lean = true;
@@ -313,8 +352,12 @@ impl ChannelParams {
         out: &mut [B],
     ) {
         let n = acc.len();
-        self.ensure(q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
+        self.ensure(isa, q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
         let k = c0 - self.base;
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            return isa.requant_wide(acc, &self.w, k, oq, &mut out[..n]);
+        }
         let len = self.len;
         let out = &mut out[..n];
         if I::DSP_REQUANT && self.dsp {
@@ -443,8 +486,14 @@ impl ChannelParams {
         out: &mut [B],
         stride: usize,
     ) {
-        self.ensure(q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
+        self.ensure(isa, q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
         let (k, len) = (c0 - self.base, self.len);
+        if self.wide {
+            for j in 0..rows {
+                isa.requant_wide(row(j), &self.w, k, oq, &mut out[j * stride..][..n]);
+            }
+            return;
+        }
         let (m, mask) = (written(&self.m, len, k, n), written(&self.mask, len, k, n));
         let (left, right) = (
             written(&self.left, len, k, n),
