@@ -409,8 +409,8 @@ impl Fast {
     }
 
     /// TFLite's ADD. Same contract and bits as [`super::reference::add`]: int8 through
-    /// per-call tables (`add.rs`), int16 with AVX2 8 elements a step on the AVX2 and AVX-512
-    /// paths (`add_x86.rs`), the reference formula elsewhere.
+    /// per-call tables (`add.rs`), int16 8 elements a step on the AVX2 path and 16 on the
+    /// AVX-512 one (`add_x86.rs`), the reference formula elsewhere.
     pub fn add<A: Act>(self, p: &AddParams, a: &[A], b: &[A], out: &mut [A]) {
         match self.0 {
             #[cfg(target_arch = "x86_64")]
@@ -423,7 +423,7 @@ impl Fast {
             Token::Avx512(i) => {
                 // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
                 // AVX-512F/BW/VNNI and AVX2: this CPU has them.
-                unsafe { avx2::add(i.avx2(), p, a, b, out) }
+                unsafe { avx512::add(i, p, a, b, out) }
             }
             _ => add::add(p, a, b, out),
         }

@@ -270,3 +270,59 @@ pub(crate) unsafe fn right16<B: Act>(
         }
     }
 }
+
+/// `quant::mbqm(x, m, s)` on 16 lanes for one multiplier `m >= 0` and a right shift (`s <=
+/// 0`), broadcast: [`right16`]'s formula (the int16 ADD's three rescalings).
+#[derive(Clone, Copy)]
+pub(crate) struct Rescale16 {
+    m: __m512i,
+    k: __m512i,
+    s: __m512i,
+    sm: __m512i,
+}
+
+impl Rescale16 {
+    /// The rescaling, or `None` outside the formula's domain (a negative multiplier, a left
+    /// shift).
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F (an `Avx512` entry).
+    #[inline(always)]
+    pub(crate) unsafe fn new(m: i32, s: i32) -> Option<Rescale16> {
+        if m < 0 || s > 0 {
+            return None;
+        }
+        let e = (-s).min(31) as i64;
+        let (k, sm) = match e {
+            0 => (1i64 << 30, 0),
+            _ => ((1i64 << 30) + (1i64 << (30 + e)), 1i64 << 31),
+        };
+        // SAFETY: AVX-512F by the contract; register-only.
+        unsafe {
+            Some(Rescale16 {
+                m: _mm512_set1_epi64(m as i64),
+                k: _mm512_set1_epi64(k),
+                s: _mm512_set1_epi64(31 + e),
+                sm: _mm512_set1_epi64(sm),
+            })
+        }
+    }
+
+    /// `quant::mbqm` of each lane of `x`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F (an `Avx512` entry).
+    #[inline(always)]
+    pub(crate) unsafe fn apply(&self, x: __m512i) -> __m512i {
+        // SAFETY: AVX-512F by the contract; register-only.
+        unsafe {
+            let xo = _mm512_shuffle_epi32(x, _MM_PERM_DDBB);
+            let half = |x: __m512i| {
+                let p = _mm512_mul_epi32(x, self.m);
+                let t = _mm512_add_epi64(p, _mm512_sub_epi64(self.k, _mm512_and_si512(x, self.sm)));
+                _mm512_srav_epi64(t, self.s)
+            };
+            _mm512_mask_shuffle_epi32(half(x), 0xAAAA, half(xo), _MM_PERM_CCAA)
+        }
+    }
+}
