@@ -244,11 +244,19 @@ impl ChannelParams {
     /// channels of the `total` when they are not). `n <= BLOCK`. Without `dsp` (a path with
     /// no DSP requantization: every one but the Cortex-M4's) the DSP formula's constants are
     /// not decoded and `self.dsp` is false, so nothing reads them.
+    ///
+    /// `wide`: decode for `Isa::requant_wide` where the path has it. Worth it for a block
+    /// requantized once (a fully connected layer, a Conv1d step), where the scalar decoding
+    /// costs as much as the requantization; a block reused for every pixel of a convolution
+    /// keeps the lean formula, whose five parameter loads a group compete less with the
+    /// convolution's own loads than the wide formula's nine (measured: the stem and the
+    /// pointwise layers about 1 us slower each with it).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn ensure<I: Isa>(
         &mut self,
         isa: I,
+        wide: bool,
         q: &ChannelQuant<'_>,
         c0: usize,
         n: usize,
@@ -269,14 +277,14 @@ impl ChannelParams {
         {
             // Decoded by SIMD, 16 channels at a time, where the path has the wide formula:
             // the scalar decoding below cost about 10 instructions a channel every call.
-            self.wide = isa.decode_wide(q, c0, len, &mut self.w);
+            self.wide = wide && isa.decode_wide(q, c0, len, &mut self.w);
             if self.wide {
                 (self.base, self.len) = (c0, len);
                 (self.lean, self.dsp, self.general) = (true, false, false);
                 return;
             }
         }
-        let _ = isa;
+        let _ = (isa, wide);
         let mult = &q.multiplier[4 * c0..4 * (c0 + len)];
         let shift = &q.shift[c0..c0 + len];
         self.lean = true;
@@ -352,7 +360,7 @@ impl ChannelParams {
         out: &mut [B],
     ) {
         let n = acc.len();
-        self.ensure(isa, q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
+        self.ensure(isa, true, q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
         let k = c0 - self.base;
         #[cfg(target_arch = "x86_64")]
         if self.wide {
@@ -486,7 +494,7 @@ impl ChannelParams {
         out: &mut [B],
         stride: usize,
     ) {
-        self.ensure(isa, q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
+        self.ensure(isa, false, q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
         let (k, len) = (c0 - self.base, self.len);
         if self.wide {
             for j in 0..rows {
