@@ -728,6 +728,29 @@ fn int16_lookup_paths_match_on_every_code() {
     }
 }
 
+/// The int8 table lookup of every path equals the reference's on every code (each in every
+/// position of a 64-code step: AVX-512 VBMI's), in slices of every length up to two steps
+/// and a half (the tail).
+#[test]
+fn int8_lookup_paths_match_on_every_code() {
+    let mut rng = Rng(78);
+    let mut table = [0u8; 256];
+    table.iter_mut().for_each(|t| *t = rng.next_u64() as u8);
+    let x: Vec<i8> = (0..64 * 256).map(|i| (i * 97 % 256) as u8 as i8).collect();
+    let mut want = vec![0i8; x.len()];
+    reference::lut(&table, &x, &mut want);
+    for f in support::kernel_paths() {
+        let mut got = vec![0i8; x.len()];
+        f.lut(&table, &x, &mut got);
+        assert_eq!(want, got, "path {}", f.path());
+        for n in 0..160 {
+            let mut short = vec![0i8; n];
+            f.lut(&table, &x[7..7 + n], &mut short);
+            assert_eq!(&want[7..7 + n], &short[..], "path {} length {n}", f.path());
+        }
+    }
+}
+
 /// The prepared depthwise kernel's last block of 9 channels (neither 16 nor exactly 8, the
 /// half-register case) sums all 9: a 128-bit load there once dropped the ninth.
 #[test]

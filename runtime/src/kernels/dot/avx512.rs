@@ -16,10 +16,12 @@ use super::{Avx2, Isa, Pairs};
 use crate::kernels::{Act, OutQuant};
 use core::arch::x86_64::*;
 
-/// AVX-512F, AVX-512BW and AVX-512 VNNI (Ice Lake and later, Zen 4 and later). The private
-/// field keeps construction to [`Avx512::new`].
+/// AVX-512F, AVX-512BW and AVX-512 VNNI (Ice Lake and later, Zen 4 and later), and whether
+/// the CPU also has AVX-512 VBMI (the byte permutes of the int8 table lookup; Ice Lake and
+/// Zen 4 do, Cascade Lake does not). The private fields keep construction to
+/// [`Avx512::new`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct Avx512(Avx2);
+pub(crate) struct Avx512(Avx2, bool);
 
 impl Avx512 {
     /// The marker, if this CPU has AVX-512F, BW and VNNI (and AVX2): detected at run time with
@@ -37,11 +39,21 @@ impl Avx512 {
             target_feature = "avx512bw",
             target_feature = "avx512vnni"
         ));
+        #[cfg(feature = "std")]
+        let vbmi = std::is_x86_feature_detected!("avx512vbmi");
+        #[cfg(not(feature = "std"))]
+        let vbmi = cfg!(target_feature = "avx512vbmi");
         if has {
-            Avx2::new().map(Avx512)
+            Avx2::new().map(|a| Avx512(a, vbmi))
         } else {
             None
         }
+    }
+
+    /// Whether this CPU has AVX-512 VBMI.
+    #[inline(always)]
+    pub(crate) fn vbmi(self) -> bool {
+        self.1
     }
 
     /// The AVX2 marker this CPU also has.

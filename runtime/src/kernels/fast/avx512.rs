@@ -134,3 +134,14 @@ pub(super) unsafe fn add<A: Act>(i: Avx512, p: &AddParams, a: &[A], b: &[A], out
     // SAFETY: AVX2 by this function's contract.
     unsafe { super::avx2::add(i.avx2(), p, a, b, out) }
 }
+
+/// The int8 table lookup with VBMI byte permutes (`lut_x86.rs`), 64 codes a step.
+///
+/// # Safety
+/// The CPU must have AVX-512F/BW and AVX-512 VBMI (the caller holds an [`Avx512`] whose
+/// `vbmi()` is true).
+#[target_feature(enable = "avx512f,avx512bw,avx512vbmi")]
+pub(super) unsafe fn lut_vbmi(_: Avx512, table: &[u8; 256], x: &[i8], out: &mut [i8]) {
+    // SAFETY: AVX-512F/BW/VBMI by this function's contract, and this is such an entry.
+    unsafe { super::lut_x86::lut8_vbmi(table, x, out) }
+}

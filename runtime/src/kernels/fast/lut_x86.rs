@@ -3,7 +3,7 @@
 //! (at byte `2k`; `k <= 511`, so the last read ends at byte 1026 = the table's size), then
 //! the reference's formula lane for lane. Must equal
 //! [`crate::kernels::reference::lut16`] bit for bit; the elements past the last whole step
-//! go through it.
+//! go through it. The int8 lookup with AVX-512 VBMI's byte permutes ([`lut8_vbmi`]).
 
 use crate::kernels::reference;
 use core::arch::x86_64::*;
@@ -55,4 +55,36 @@ pub(super) unsafe fn lut16(table: &[u8], x: &[i16], out: &mut [i16]) {
         }
     }
     reference::lut16(table, &x[wide..n], &mut out[wide..n]);
+}
+
+/// [`crate::kernels::reference::lut`] with AVX-512 VBMI, 64 codes a step: the 256-byte
+/// table in four registers, each code's byte with its top bit flipped (`x + 128`) the index;
+/// one `vpermi2b` looks up the lower half of the table and one the upper (by the index's low
+/// seven bits), and the index's top bit picks between them. The codes past the last whole
+/// step go through the reference.
+///
+/// # Safety
+/// The CPU must have AVX-512F/BW and AVX-512 VBMI. Call it from such an entry.
+#[inline(always)]
+pub(super) unsafe fn lut8_vbmi(table: &[u8; 256], x: &[i8], out: &mut [i8]) {
+    let n = x.len().min(out.len());
+    let wide = n - n % 64;
+    // SAFETY: AVX-512F/BW/VBMI by the contract. The table loads read its 256 bytes; step i
+    // reads 64 bytes of `x` and writes 64 of `out` at `i`, `i + 64 <= wide <= n`.
+    unsafe {
+        let t = |k: usize| _mm512_loadu_si512(table.as_ptr().add(64 * k) as *const _);
+        let (t0, t1, t2, t3) = (t(0), t(1), t(2), t(3));
+        let flip = _mm512_set1_epi8(-128);
+        let mut i = 0;
+        while i < wide {
+            let v = _mm512_loadu_si512(x.as_ptr().add(i) as *const _);
+            let idx = _mm512_xor_si512(v, flip);
+            let lo = _mm512_permutex2var_epi8(t0, idx, t1);
+            let hi = _mm512_permutex2var_epi8(t2, idx, t3);
+            let r = _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
+            _mm512_storeu_si512(out.as_mut_ptr().add(i) as *mut _, r);
+            i += 64;
+        }
+    }
+    crate::kernels::reference::lut(table, &x[wide..n], &mut out[wide..n]);
 }

@@ -429,8 +429,9 @@ impl Fast {
         }
     }
 
-    /// Elementwise int8 lookup: [`super::reference::lut`] itself (a lookup per element),
-    /// compiled with AVX2 on that path.
+    /// Elementwise int8 lookup: 64 codes a step by byte permutes where the CPU has AVX-512
+    /// VBMI (`lut_x86.rs`), otherwise [`super::reference::lut`] itself (a lookup per
+    /// element), compiled with AVX2 on the x86 paths.
     pub fn lut(self, table: &[u8; 256], x: &[i8], out: &mut [i8]) {
         lut(Some(self), table, x, out)
     }
@@ -443,12 +444,22 @@ impl Fast {
     }
 }
 
-/// [`Fast::lut`] on `fast`, or the reference for `None`: one call to the reference's code
-/// except on AVX2 (so the policy's op loop keeps a single call where the paths agree).
+/// [`Fast::lut`] on `fast`, or the reference for `None`: AVX-512 VBMI's byte permutes where
+/// the CPU has them (`lut_x86.rs`, 64 codes a step), otherwise one call to the reference's
+/// code (compiled with AVX2 on the x86 paths, so the policy's op loop keeps a single call
+/// where the paths agree).
 #[inline(always)]
 pub(crate) fn lut(fast: Option<Fast>, table: &[u8; 256], x: &[i8], out: &mut [i8]) {
     #[cfg(target_arch = "x86_64")]
     {
+        if let Some(Fast(Token::Avx512(i))) = fast {
+            if i.vbmi() {
+                // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+                // AVX-512F/BW (and VNNI, AVX2), and its `vbmi()` is true only where it also
+                // detected AVX-512 VBMI: this CPU has them.
+                return unsafe { avx512::lut_vbmi(i, table, x, out) };
+            }
+        }
         let avx2 = match fast {
             Some(Fast(Token::Avx2(i))) => Some(i),
             Some(Fast(Token::Avx512(i))) => Some(i.avx2()),
