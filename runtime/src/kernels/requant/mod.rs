@@ -229,14 +229,16 @@ impl ChannelParams {
         }
     }
 
-    /// Whether a wide block's groups of 16 line up with channel `c0` (always, for any other).
+    /// Whether the block as decoded serves a call at channel `c0` that asks for the `wide`
+    /// formula or not: a wide block only a wide call whose groups of 16 line up with it (any
+    /// other is decoded again), a lean one any call.
     #[inline(always)]
-    fn aligned(&self, c0: usize) -> bool {
+    fn serves(&self, c0: usize, wide: bool) -> bool {
         #[cfg(target_arch = "x86_64")]
         if self.wide {
-            return (c0 - self.base).is_multiple_of(16);
+            return wide && (c0 - self.base).is_multiple_of(16);
         }
-        let _ = c0;
+        let _ = (c0, wide);
         true
     }
 
@@ -267,7 +269,7 @@ impl ChannelParams {
         if c0 >= self.base
             && c0 + n <= self.base + self.len
             && (!FOLD_ZP || zp == self.zp)
-            && self.aligned(c0)
+            && self.serves(c0, wide)
         {
             return;
         }
@@ -494,14 +496,10 @@ impl ChannelParams {
         out: &mut [B],
         stride: usize,
     ) {
+        // Never wide here (`serves`): the wide formula's code stays out of the convolutions'
+        // pixel loops, into which this is inlined.
         self.ensure(isa, false, q, c0, n, total, oq.out_zp, I::DSP_REQUANT);
         let (k, len) = (c0 - self.base, self.len);
-        if self.wide {
-            for j in 0..rows {
-                isa.requant_wide(row(j), &self.w, k, oq, &mut out[j * stride..][..n]);
-            }
-            return;
-        }
         let (m, mask) = (written(&self.m, len, k, n), written(&self.mask, len, k, n));
         let (left, right) = (
             written(&self.left, len, k, n),
