@@ -736,14 +736,16 @@ fn int8_lookup_paths_match_on_every_code() {
     let mut rng = Rng(78);
     let mut table = [0u8; 256];
     table.iter_mut().for_each(|t| *t = rng.next_u64() as u8);
-    let x: Vec<i8> = (0..64 * 256).map(|i| (i * 97 % 256) as u8 as i8).collect();
+    // Under Miri (which checks the accesses, not the arithmetic) each code once.
+    let len = if MIRI { 256 } else { 64 * 256 };
+    let x: Vec<i8> = (0..len).map(|i| (i * 97 % 256) as u8 as i8).collect();
     let mut want = vec![0i8; x.len()];
     reference::lut(&table, &x, &mut want);
     for f in support::kernel_paths() {
         let mut got = vec![0i8; x.len()];
         f.lut(&table, &x, &mut got);
         assert_eq!(want, got, "path {}", f.path());
-        for n in 0..160 {
+        for n in 0..if MIRI { 70 } else { 160 } {
             let mut short = vec![0i8; n];
             f.lut(&table, &x[7..7 + n], &mut short);
             assert_eq!(&want[7..7 + n], &short[..], "path {} length {n}", f.path());
