@@ -231,24 +231,9 @@ pub(crate) unsafe fn right16<B: Act>(
                 16 => _mm512_loadu_si512(acc.as_ptr().add(16 * g) as *const _),
                 _ => _mm512_maskz_loadu_epi32(km, acc.as_ptr().add(16 * g)),
             };
-            // The odd channels' sums into the low dwords (`vpmuldq` reads those): a shuffle
-            // rather than a shift, which would compete with the multiplies for port 0.
-            let xo = _mm512_shuffle_epi32(x, _MM_PERM_DDBB);
             let (e, o) = (4 * (k + 16 * g), 4 * (k + 16 * g) + 8);
-            let pe = _mm512_mul_epi32(x, ld(M, e));
-            let po = _mm512_mul_epi32(xo, ld(M, o));
-            let te = _mm512_add_epi64(
-                pe,
-                _mm512_sub_epi64(ld(K, e), _mm512_and_si512(x, ld(SM, e))),
-            );
-            let to = _mm512_add_epi64(
-                po,
-                _mm512_sub_epi64(ld(K, o), _mm512_and_si512(xo, ld(SM, o))),
-            );
-            let re = _mm512_srav_epi64(te, ld(S, e));
-            let ro = _mm512_srav_epi64(to, ld(S, o));
-            // The odd channels' results (low dwords of `ro`) into the odd lanes.
-            let mut q = _mm512_mask_shuffle_epi32(re, 0xAAAA, ro, _MM_PERM_CCAA);
+            let lanes_of = |at: usize| [ld(M, at), ld(K, at), ld(S, at), ld(SM, at)];
+            let mut q = mbqm16(x, lanes_of(e), lanes_of(o));
             if oq.out_zp != 0 {
                 // saturating_add(zp) then the clamp: clamping to ±2^24 first is the same.
                 let nbig = _mm512_sub_epi32(_mm512_setzero_si512(), big);
@@ -316,13 +301,34 @@ impl Rescale16 {
     pub(crate) unsafe fn apply(&self, x: __m512i) -> __m512i {
         // SAFETY: AVX-512F by the contract; register-only.
         unsafe {
-            let xo = _mm512_shuffle_epi32(x, _MM_PERM_DDBB);
-            let half = |x: __m512i| {
-                let p = _mm512_mul_epi32(x, self.m);
-                let t = _mm512_add_epi64(p, _mm512_sub_epi64(self.k, _mm512_and_si512(x, self.sm)));
-                _mm512_srav_epi64(t, self.s)
-            };
-            _mm512_mask_shuffle_epi32(half(x), 0xAAAA, half(xo), _MM_PERM_CCAA)
+            let p = [self.m, self.k, self.s, self.sm];
+            mbqm16(x, p, p)
         }
+    }
+}
+
+/// [`right16`]'s formula on the 16 lanes of `x`: `even` and `odd` each `[m, k, s, sm]` as
+/// 64-bit lanes for the even and the odd lanes of `x` (the multiplier in each lane's low
+/// dword). Per half one `vpmuldq`, the nudge and one `vpsravq`; the odd lanes' results are
+/// shuffled back into place.
+///
+/// # Safety
+/// The CPU must have AVX-512F (an `Avx512` entry).
+#[inline(always)]
+unsafe fn mbqm16(x: __m512i, even: [__m512i; 4], odd: [__m512i; 4]) -> __m512i {
+    // SAFETY: AVX-512F by the contract; register-only.
+    unsafe {
+        let half = |x: __m512i, [m, k, s, sm]: [__m512i; 4]| {
+            let p = _mm512_mul_epi32(x, m);
+            _mm512_srav_epi64(
+                _mm512_add_epi64(p, _mm512_sub_epi64(k, _mm512_and_si512(x, sm))),
+                s,
+            )
+        };
+        // The odd lanes' sums into the low dwords (`vpmuldq` reads those): a shuffle rather
+        // than a shift, which would compete with the multiplies for port 0.
+        let xo = _mm512_shuffle_epi32(x, _MM_PERM_DDBB);
+        // The odd lanes' results (low dwords of their half) into the odd lanes.
+        _mm512_mask_shuffle_epi32(half(x, even), 0xAAAA, half(xo, odd), _MM_PERM_CCAA)
     }
 }
