@@ -2,7 +2,8 @@
 //! weights are all zero, so each output channel requantizes exactly its bias, with biases
 //! chosen at the formula's edges (i32::MIN and MAX, 0 and ±1, rounding ties of SRDHM and of
 //! the right shift, and their neighbours) for every right shift 0..=31 and multipliers from 0
-//! to i32::MAX, int8 and int16 outputs, every kind of clamp. The property tests
+//! to i32::MAX, int8 and int16 outputs, every kind of clamp, through the fully connected,
+//! pointwise and depthwise kernels. The property tests
 //! (`kernels_match.rs`) draw such values only now and then; a failure here names the path,
 //! the output type and the channel's `(acc, multiplier, shift)`.
 mod support;
@@ -103,6 +104,25 @@ fn pointwise(px: usize, cin: usize) -> ConvShape {
     }
 }
 
+/// A 3 x 3 depthwise layer (padding 1, stride 1) over a 3 x 3 input with zero weights:
+/// every output pixel's channel `j` is `bias[j]` requantized (the sums of the depthwise
+/// kernels are requantized row by row, or in registers as they are made).
+fn depthwise() -> ConvShape {
+    ConvShape {
+        h: 3,
+        w: 3,
+        cin: CHANNELS,
+        ho: 3,
+        wo: 3,
+        cout: CHANNELS,
+        kh: 3,
+        kw: 3,
+        stride: 1,
+        pad_h: 1,
+        pad_w: 1,
+    }
+}
+
 fn check<B: Act + PartialEq + std::fmt::Debug>(c: &Case, case: usize) {
     let q = c.q();
     for oq in out_quants::<B>() {
@@ -116,6 +136,10 @@ fn check<B: Act + PartialEq + std::fmt::Debug>(c: &Case, case: usize) {
         reference::fc(n, CHANNELS, &x, &w, &q, &oq, &mut want_fc);
         let mut want_pw = vec![B::default(); s.out_len()];
         reference::conv(&s, &xs, &w, &q, &oq, &mut want_pw);
+        let d = depthwise();
+        let (xd, wd) = (vec![0i16; d.in_len()], vec![0i8; 9 * CHANNELS]);
+        let mut want_dw = vec![B::default(); d.out_len()];
+        reference::depthwise(&d, &xd, &wd, &q, &oq, &mut want_dw);
         for f in support::kernel_paths() {
             let mut got = vec![B::default(); CHANNELS];
             f.fc(n, CHANNELS, &x, &w, &q, &oq, &mut got);
@@ -129,6 +153,13 @@ fn check<B: Act + PartialEq + std::fmt::Debug>(c: &Case, case: usize) {
             fast::prepare(&s, false, &w, &mut wt);
             f.conv_prepared(&s, &xs, &w, &wt, &q, &oq, &mut got);
             report(&want_pw, &got, c, &oq, f, "pointwise", case);
+            let mut got = vec![B::default(); d.out_len()];
+            f.depthwise(&d, &xd, &wd, &q, &oq, &mut got);
+            report(&want_dw, &got, c, &oq, f, "depthwise", case);
+            let mut wt = vec![0i16; fast::prepared_len(&d, true)];
+            fast::prepare(&d, true, &wd, &mut wt);
+            f.depthwise_prepared(&d, &xd, &wd, &wt, &q, &oq, &mut got);
+            report(&want_dw, &got, c, &oq, f, "depthwise_prepared", case);
         }
     }
 }

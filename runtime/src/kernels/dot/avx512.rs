@@ -13,6 +13,8 @@
 
 use super::transposed::{Fields, Transposed, CB, PX, ROW};
 use super::{Avx2, Isa, Pairs};
+use crate::kernels::requant::avx512::{lanes_mask, Group16, Out16, Wide};
+use crate::kernels::requant::BLOCK;
 use crate::kernels::{Act, OutQuant};
 use core::arch::x86_64::*;
 
@@ -334,16 +336,52 @@ impl Transposed for Avx512 {
             b += take;
         }
     }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn chunk_px_requant<B: Act>(
+        self,
+        f: &Fields<'_>,
+        wt: &[i16],
+        coutp: usize,
+        c0: usize,
+        nc: usize,
+        bias: &[i32; ROW],
+        (w, k): (&Wide, usize),
+        oq: &OutQuant,
+        out: &mut [B],
+        cout: usize,
+    ) -> bool {
+        // SAFETY: this CPU has AVX-512F (`self` exists).
+        let o16 = unsafe { Out16::new::<B>(oq) };
+        let nb = nc.div_ceil(CB);
+        let mut b = 0;
+        while b < nb {
+            // As `chunk_px` takes them.
+            let take = match nb - b {
+                1 => 1,
+                2 | 4 => 2,
+                _ => 3,
+            };
+            let (cb, o) = (c0 + b * CB, b * CB);
+            let p = (w, k + o, &o16);
+            match take {
+                1 => chunk_out::<1, B>(self, f, wt, coutp, cb, &bias[o..], p, out, cout),
+                2 => chunk_out::<2, B>(self, f, wt, coutp, cb, &bias[o..], p, out, cout),
+                _ => chunk_out::<3, B>(self, f, wt, coutp, cb, &bias[o..], p, out, cout),
+            }
+            b += take;
+        }
+        true
+    }
 }
 
 /// `NB` blocks of channels from `cb` for [`PX`] pixels (see [`Transposed::chunk_px`]):
 /// `acc[j][o..][..NB * CB]` = `bias[..NB * CB]` plus pixel `j`'s sums over `f`'s segments.
-/// One block has 4 accumulator chains, too few for `vpdpwssd`'s latency: its odd pairs go
-/// into a second set.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn chunk<const NB: usize>(
-    _isa: Avx512,
+    isa: Avx512,
     f: &Fields<'_>,
     wt: &[i16],
     coutp: usize,
@@ -352,16 +390,77 @@ fn chunk<const NB: usize>(
     acc: &mut [[i32; ROW]; PX],
     o: usize,
 ) {
+    assert!(o + NB * CB <= ROW);
+    let v = sums::<NB>(isa, f, wt, coutp, cb, bias);
+    // SAFETY: `_isa` exists: this CPU has AVX-512F; the stores write acc[j][o..o + NB CB],
+    // inside ROW (asserted).
+    unsafe {
+        for (row, vj) in acc.iter_mut().zip(&v) {
+            for (h, &vh) in vj.iter().enumerate() {
+                _mm512_storeu_si512(row[o + 16 * h..].as_mut_ptr() as *mut _, vh);
+            }
+        }
+    }
+}
+
+/// [`chunk`]'s sums requantized in registers into `out` (pixel `j`'s channel `co` at `j cout
+/// + co`, the channels below `cout`), by channels `k..k + NB CB` of the block `w` decoded for
+/// (its group `h` loaded once for the [`PX`] pixels).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn chunk_out<const NB: usize, B: Act>(
+    isa: Avx512,
+    f: &Fields<'_>,
+    wt: &[i16],
+    coutp: usize,
+    cb: usize,
+    bias: &[i32],
+    (w, k, o16): (&Wide, usize, &Out16),
+    out: &mut [B],
+    cout: usize,
+) {
+    assert!(cb < cout && k.is_multiple_of(16) && k + NB * CB <= BLOCK);
+    assert!(out.len() >= (PX - 1) * cout + cout);
+    let v = sums::<NB>(isa, f, wt, coutp, cb, bias);
+    // SAFETY: this CPU has AVX-512F/BW (`isa` exists); `w` decoded for channels `k..k + NB
+    // CB` (the caller's); the stores write pixel `j`'s lanes below `cout`, at `j cout + cb + 16
+    // h + i < j cout + cout <= out.len()` (asserted).
+    unsafe {
+        for h in 0..NB {
+            let c = cb + 16 * h;
+            if c >= cout {
+                break;
+            }
+            let (p, km) = (Group16::load(w, k + 16 * h), lanes_mask(cout - c));
+            for (j, vj) in v.iter().enumerate() {
+                o16.store(p.mbqm(vj[h]), out.as_mut_ptr().add(j * cout + c), km);
+            }
+        }
+    }
+}
+
+/// `bias[..NB * CB]` plus each of the [`PX`] pixels' sums over `f`'s segments for the `NB`
+/// blocks of channels from `cb`, in registers. One block has 4 accumulator chains, too few
+/// for `vpdpwssd`'s latency: its odd pairs go into a second set.
+#[inline(always)]
+fn sums<const NB: usize>(
+    _isa: Avx512,
+    f: &Fields<'_>,
+    wt: &[i16],
+    coutp: usize,
+    cb: usize,
+    bias: &[i32],
+) -> [[__m512i; NB]; PX] {
     let kp = f.len / 2;
     let w = NB * CB;
     assert!(f.len.is_multiple_of(2) && f.stride.is_multiple_of(2) && f.segs > 0);
-    assert!(cb + w <= coutp && bias.len() >= w && o + w <= ROW);
+    assert!(cb + w <= coutp && bias.len() >= w);
     assert!(f.buf.len() >= (f.segs - 1) * f.row + (PX - 1) * f.stride + f.len);
     assert!(kp == 0 || wt.len() >= (f.segs - 1) * f.wstep + ((kp - 1) * coutp + cb + w) * 2);
     // SAFETY: `_isa` exists: this CPU has AVX-512F/BW/VNNI. Segment g's pixel j's pair k
     // reads f.buf[g * row + j * stride + 2k..][..2], and its weights the 2 * NB * CB i16 of
     // wt at g * wstep + (k * coutp + cb) * 2, both in range by the asserts (2k + 2 <= len);
-    // the bias loads read bias[..w], the stores acc[j][o..o + w].
+    // the bias loads read bias[..w].
     unsafe {
         let z = _mm512_setzero_si512();
         let mut a = [[z; NB]; PX];
@@ -403,15 +502,11 @@ fn chunk<const NB: usize>(
                 k += 1;
             }
         }
-        for ((row, aj), cj) in acc.iter_mut().zip(&a).zip(&c) {
-            for (h, (&ah, &ch)) in aj.iter().zip(cj).enumerate() {
-                let v = if NB == 1 {
-                    _mm512_add_epi32(ah, ch)
-                } else {
-                    ah
-                };
-                _mm512_storeu_si512(row[o + 16 * h..].as_mut_ptr() as *mut _, v);
+        if NB == 1 {
+            for (aj, cj) in a.iter_mut().zip(&c) {
+                aj[0] = _mm512_add_epi32(aj[0], cj[0]);
             }
         }
+        a
     }
 }

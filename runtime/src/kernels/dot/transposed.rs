@@ -7,7 +7,9 @@
 //! each block must equal the wrapping scalar sums of [`crate::kernels::reference::conv`].
 
 use super::{Avx2, Isa, Sse2};
+use crate::kernels::requant::avx512::Wide;
 use crate::kernels::requant::BLOCK;
+use crate::kernels::{Act, OutQuant};
 use core::arch::x86_64::*;
 
 /// Output channels per block (one block's accumulators stay in registers).
@@ -113,6 +115,29 @@ pub(crate) trait Transposed: Isa {
                 }
             }
         }
+    }
+
+    /// [`Transposed::chunk_px`] with every pixel's channels requantized as they are summed,
+    /// by channels `k..` of the block `w` (the chunk's channel `c0` its channel `k`, decoded
+    /// by `Isa::decode_wide`), into `out`: pixel `j`'s channel `co < cout` at `j * cout + co`.
+    /// False (nothing written) where the path has no such kernel (every one but AVX-512's).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn chunk_px_requant<B: Act>(
+        self,
+        f: &Fields<'_>,
+        wt: &[i16],
+        coutp: usize,
+        c0: usize,
+        nc: usize,
+        bias: &[i32; ROW],
+        w: (&Wide, usize),
+        oq: &OutQuant,
+        out: &mut [B],
+        cout: usize,
+    ) -> bool {
+        let _ = (f, wt, coutp, c0, nc, bias, w, oq, out, cout);
+        false
     }
 }
 

@@ -11,11 +11,15 @@
 //! by `stride` columns a pixel. The zero point never enters the loop: `Σ (x - zp) w = Σ x w
 //! - zp Σ w`, the per-channel `Σ w` (over every tap) prepared with the weights and folded into
 //! the biases once per call, which also cancels the padding's `zp w`, as the reference's
-//! skipped tap adds nothing. Only a block past the last channel masks its loads. An output
-//! row's pixels are requantized in one call. Sums wrap in i32 like the reference's. Must
+//! skipped tap adds nothing. Only a block past the last channel masks its loads. Where the
+//! channels' multipliers and shifts allow (every exporter file's) each pixel's 16 sums are
+//! requantized in registers as they are made, by `requant/avx512.rs`'s one-multiply formula
+//! with the block's parameters loaded once a row; otherwise an output row's sums are stored
+//! and requantized in one call. Sums wrap in i32 like the reference's. Must
 //! equal [`crate::kernels::reference::depthwise`] bit for bit.
 
 use super::Avx512;
+use crate::kernels::requant::avx512::{decode, Group16, Out16, Wide};
 use crate::kernels::requant::{ChannelParams, BLOCK};
 use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
 use core::arch::x86_64::*;
@@ -131,6 +135,12 @@ pub(super) unsafe fn depthwise<A: Act, B: Act>(
     }
     delta[taps] = delta[taps - 1];
     let mut rq = ChannelParams::new();
+    // A chunk's requantization decoded 16 channels at a time, where its multipliers and
+    // shifts allow (every exporter file's): each block's sums are then requantized in
+    // registers as they are made, with the group's parameters loaded once a row.
+    let mut wide = Wide::new();
+    // SAFETY: AVX-512F/BW by the contract.
+    let o16 = unsafe { Out16::new::<B>(oq) };
     // An output row's sums, pixel `ox`'s chunk at `ox ncp..` (`ncp`: the chunk's channels
     // in whole blocks); written before read, so not zeroed (a 32 KiB fill per call).
     let mut acc = MaybeUninit::<[i32; WO * BLOCK]>::uninit();
@@ -146,6 +156,8 @@ pub(super) unsafe fn depthwise<A: Act, B: Act>(
             let qb = i32::from_le_bytes([qb[0], qb[1], qb[2], qb[3]]);
             *b = qb.wrapping_sub(zp.wrapping_mul(sum));
         }
+        // SAFETY: AVX-512F/BW by the contract; `q` covers `c0 + nc <= c` (checked above).
+        let fused = unsafe { decode(q, c0, nc, &mut wide) };
         let ncp = nc.div_ceil(CB) * CB;
         // SAFETY: `wo ncp <= WO BLOCK` elements; `row` writes every one for each output row
         // (`wo` pixels x the chunk's blocks) before the slice below is read.
@@ -169,22 +181,83 @@ pub(super) unsafe fn depthwise<A: Act, B: Act>(
                     step: s.stride * c,
                 };
                 let at = &copy[corner + ch..];
+                let o = &mut out[oy * s.wo * c + ch..];
                 // SAFETY: AVX-512 by the contract; pixel `ox`'s tap `t` reads 16 elements
                 // (`km`'s, masked) at `ox step + delta[t]` of `at`: inside the copy (its
-                // windows are, and the extra pixel), `ch + 16 <= c` or masked to `c`.
+                // windows are, and the extra pixel), `ch + 16 <= c` or masked to `c`. The
+                // fused sink writes pixel `ox`'s lanes of `km` at `ox c` of `o`: output
+                // `(oy wo + ox) c + ch + i`, `ch + i < c`, inside `out` (checked above); its
+                // group is decoded (`fused`: channels `ch - c0..` of the chunk's, `ch - c0`
+                // a multiple of 16 below `nc`).
                 unsafe {
-                    match pairs {
-                        // The paper's 3 x 3 windows: the pair loop unrolled.
-                        5 => k.row::<5, A>(at, &delta, s.wo, acc, ncp, ch - c0),
-                        _ => k.row::<0, A>(at, &delta[..2 * pairs], s.wo, acc, ncp, ch - c0),
+                    if fused {
+                        let mut sink = Requantized {
+                            p: Group16::load(&wide, ch - c0),
+                            o: o16,
+                            dst: o.as_mut_ptr(),
+                            step: c,
+                            km,
+                        };
+                        k.pixels(at, &delta, taps, s.wo, &mut sink);
+                    } else {
+                        let mut sink = Sums {
+                            acc: acc.as_mut_ptr().add(ch - c0),
+                            ncp,
+                        };
+                        k.pixels(at, &delta, taps, s.wo, &mut sink);
                     }
                 }
             }
-            let o = &mut out[oy * s.wo * c + c0..];
-            rq.apply_rows(isa, q, c0, c, nc, acc, ncp, oq, o, c);
+            if !fused {
+                let o = &mut out[oy * s.wo * c + c0..];
+                rq.apply_rows(isa, q, c0, c, nc, acc, ncp, oq, o, c);
+            }
         }
     }
     true
+}
+
+/// Where a row's sums go, pixel by pixel.
+trait Sink {
+    /// Pixel `ox`'s 16 sums.
+    ///
+    /// # Safety
+    /// AVX-512F/BW, and the sink's own contract for `ox` below the row's width.
+    unsafe fn put(&mut self, ox: usize, sum: __m512i);
+}
+
+/// Into the row's sums, pixel `ox`'s at `acc + ox ncp`, for `ChannelParams::apply_rows`.
+struct Sums {
+    acc: *mut i32,
+    ncp: usize,
+}
+
+impl Sink for Sums {
+    #[inline(always)]
+    unsafe fn put(&mut self, ox: usize, sum: __m512i) {
+        // SAFETY: the caller's: 16 i32 writable at `acc + ox ncp`.
+        unsafe { _mm512_storeu_si512(self.acc.add(ox * self.ncp) as *mut _, sum) }
+    }
+}
+
+/// Requantized on the spot: pixel `ox`'s lanes of `km` as codes at `dst + ox step`.
+struct Requantized<B> {
+    p: Group16,
+    o: Out16,
+    dst: *mut B,
+    step: usize,
+    km: u16,
+}
+
+impl<B: Act> Sink for Requantized<B> {
+    #[inline(always)]
+    unsafe fn put(&mut self, ox: usize, sum: __m512i) {
+        // SAFETY: the caller's: the lanes of `km` writable at `dst + ox step`; AVX-512F/BW.
+        unsafe {
+            let q = self.p.mbqm(sum);
+            self.o.store(q, self.dst.add(ox * self.step), self.km)
+        }
+    }
 }
 
 /// One block of 16 channels of a depthwise layer: the interleave, the block's tap pairs, its
@@ -199,24 +272,48 @@ struct Block<'a> {
 }
 
 impl Block<'_> {
-    /// The sums of the block for the `wo` pixels of an output row (pixel `ox`'s window
-    /// corner at `at[ox step..]`, its taps `delta` beyond) into `acc[ox ncp + col..][..16]`.
-    /// `P` is the number of tap pairs where known at compile time (0: `delta.len() / 2`).
+    /// The `wo` pixels of an output row into `sink` (pixel `ox`'s window corner at `at[ox
+    /// step..]`, its taps `delta` beyond), the pair loop unrolled for the paper's 3 x 3
+    /// windows (`taps` 9).
     ///
     /// # Safety
-    /// AVX-512F/BW/VNNI; every tap's 16 elements (masked to `km`) inside `at`.
+    /// AVX-512F/BW/VNNI; every tap's 16 elements (masked to `km`) inside `at`; `sink` takes
+    /// pixels `0..wo`.
+    #[inline(always)]
+    unsafe fn pixels<A: Act>(
+        &self,
+        at: &[A],
+        delta: &[usize],
+        taps: usize,
+        wo: usize,
+        sink: &mut impl Sink,
+    ) {
+        let pairs = taps.div_ceil(2);
+        // SAFETY: the caller's.
+        unsafe {
+            match pairs {
+                5 => self.row::<5, A>(at, delta, wo, sink),
+                _ => self.row::<0, A>(at, &delta[..2 * pairs], wo, sink),
+            }
+        }
+    }
+
+    /// The sums of the block for the `wo` pixels of an output row (pixel `ox`'s window
+    /// corner at `at[ox step..]`, its taps `delta` beyond) into `sink`. `P` is the number of
+    /// tap pairs where known at compile time (0: `delta.len() / 2`).
+    ///
+    /// # Safety
+    /// AVX-512F/BW/VNNI; every tap's 16 elements (masked to `km`) inside `at`; `sink` takes
+    /// pixels `0..wo`.
     #[inline(always)]
     unsafe fn row<const P: usize, A: Act>(
         &self,
         at: &[A],
         delta: &[usize],
         wo: usize,
-        acc: &mut [i32],
-        ncp: usize,
-        col: usize,
+        sink: &mut impl Sink,
     ) {
         let pairs = if P > 0 { P } else { delta.len() / 2 };
-        assert!(col + CB <= ncp && wo * ncp <= acc.len());
         assert!(self.w.len() >= 32 * pairs && self.bias.len() >= CB);
         assert!(delta.len() >= 2 * pairs);
         // SAFETY: as the caller states; the weights and biases asserted in range.
@@ -248,8 +345,7 @@ impl Block<'_> {
                         s1 = _mm512_dpwssd_epi32(s1, v, wv);
                     }
                 }
-                let sum = _mm512_add_epi32(s0, s1);
-                _mm512_storeu_si512(acc.as_mut_ptr().add(ox * ncp + col) as *mut _, sum);
+                sink.put(ox, _mm512_add_epi32(s0, s1));
             }
         }
     }

@@ -7,8 +7,9 @@
 //! kernel rows (the stem) reads its fields in place in a strip of widened input rows instead
 //! (`strip.rs`), against its rows padded to whole pairs. The instruction set decides how
 //! many blocks a sweep takes ([`Transposed::chunk_px`]: AVX-512 VNNI two or three, their
-//! sums in registers across the whole field; [`Transposed::segs_px`]: the strip's kernel
-//! rows in one sweep).
+//! sums in registers across the whole field, and requantized there where the channels allow:
+//! `Transposed::chunk_px_requant`; [`Transposed::segs_px`]: the strip's kernel rows in one
+//! sweep).
 //!
 //! The transposed weights come from [`prepare`]: `Policy::new` writes them once into the
 //! arena (`crate::prepared`), so a step never transposes; [`super::Fast::conv`] on the file's
@@ -217,6 +218,13 @@ fn tile<I: Transposed, B: Act>(
         // when read in place, `even` apart when built); a last short group goes pixel by
         // pixel.
         if n == PX && f.stride.is_multiple_of(2) {
+            // Requantized in registers where the path can (AVX-512, every exporter file's
+            // multipliers and shifts): no sums stored and loaded again.
+            if let Some(w) = rq.wide_block(isa, q, c0, nc, cout, oq.out_zp) {
+                if isa.chunk_px_requant(f, wt, coutp, c0, nc, bias, w, oq, out, cout) {
+                    continue;
+                }
+            }
             isa.chunk_px(f, wt, coutp, c0, nc, bias, acc);
         } else {
             for cb in (c0..c0 + nc).step_by(CB) {

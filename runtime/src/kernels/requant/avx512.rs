@@ -208,45 +208,136 @@ pub(crate) unsafe fn right16<B: Act>(
     // (`16 g + i < n`: inside `acc` and `out`) and reads 16 entries at `k + 16 g` of each of
     // `w`'s arrays, inside BLOCK (asserted) and decoded (the contract).
     unsafe {
-        let big = _mm512_set1_epi32(1 << 24);
-        let (zp, lo, hi) = (
-            _mm512_set1_epi32(oq.out_zp),
-            _mm512_set1_epi32(oq.min),
-            _mm512_set1_epi32(oq.max),
-        );
-        // The narrowing store saturates to the output type: a clamp to its own range is it.
-        let (clamp_lo, clamp_hi) = (oq.min > B::MIN, oq.max < B::MAX);
-        let ld =
-            |field: usize, at: usize| _mm512_loadu_si512(w.p.as_ptr().add(at + field) as *const _);
+        let o = Out16::new::<B>(oq);
         for g in 0..n.div_ceil(16) {
             let lanes = (n - 16 * g).min(16);
-            let km = if lanes == 16 {
-                u16::MAX
-            } else {
-                ((1u32 << lanes) - 1) as u16
-            };
+            let km = lanes_mask(lanes);
             // A masked load is not forwarded the kernel's store of these sums just before
             // (it waits for the store to reach the cache): whole groups load plainly.
             let x = match lanes {
                 16 => _mm512_loadu_si512(acc.as_ptr().add(16 * g) as *const _),
                 _ => _mm512_maskz_loadu_epi32(km, acc.as_ptr().add(16 * g)),
             };
-            let (e, o) = (4 * (k + 16 * g), 4 * (k + 16 * g) + 8);
-            let lanes_of = |at: usize| [ld(M, at), ld(K, at), ld(S, at), ld(SM, at)];
-            let mut q = mbqm16(x, lanes_of(e), lanes_of(o));
-            if oq.out_zp != 0 {
+            let p = Group16::load(w, k + 16 * g);
+            o.store(p.mbqm(x), out.as_mut_ptr().add(16 * g), km);
+        }
+    }
+}
+
+/// The mask of the first `lanes` (at most 16) of 16.
+#[inline(always)]
+pub(crate) fn lanes_mask(lanes: usize) -> u16 {
+    match lanes {
+        16.. => u16::MAX,
+        _ => ((1u32 << lanes) - 1) as u16,
+    }
+}
+
+/// One group of 16 channels of a [`Wide`] block in registers: loaded once, it requantizes
+/// those channels for every pixel of a row or a tile (eight loads a group, not a pixel).
+#[derive(Clone, Copy)]
+pub(crate) struct Group16 {
+    even: [__m512i; 4],
+    odd: [__m512i; 4],
+}
+
+impl Group16 {
+    /// Channels `k..k + 16` of `w`'s block (`k` a multiple of 16).
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F; `w` decoded by [`decode`] for at least `k + 16` channels
+    /// rounded up to 16, `k + 16 <= BLOCK`.
+    #[inline(always)]
+    pub(crate) unsafe fn load(w: &Wide, k: usize) -> Group16 {
+        debug_assert!(k.is_multiple_of(16) && k + 16 <= BLOCK);
+        // SAFETY: entries `4 k..4 k + 64` of `w.p`, decoded by the contract.
+        unsafe {
+            let ld = |at: usize| _mm512_loadu_si512(w.p.as_ptr().add(at) as *const _);
+            let lanes_of = |at: usize| [ld(at + M), ld(at + K), ld(at + S), ld(at + SM)];
+            Group16 {
+                even: lanes_of(4 * k),
+                odd: lanes_of(4 * k + 8),
+            }
+        }
+    }
+
+    /// `quant::mbqm` of each of the group's 16 channels' sums `x` (before the zero point and
+    /// the clamp).
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F.
+    #[inline(always)]
+    pub(crate) unsafe fn mbqm(&self, x: __m512i) -> __m512i {
+        // SAFETY: AVX-512F by the contract; register-only.
+        unsafe { mbqm16(x, self.even, self.odd) }
+    }
+}
+
+/// The output side of a requantization on 16 lanes: the zero point, the clamp and the
+/// narrowing store to `B`, its constants in registers.
+#[derive(Clone, Copy)]
+pub(crate) struct Out16 {
+    zp: __m512i,
+    big: __m512i,
+    lo: __m512i,
+    hi: __m512i,
+    has_zp: bool,
+    clamp_lo: bool,
+    clamp_hi: bool,
+    wide: bool,
+}
+
+impl Out16 {
+    /// For outputs of type `B` quantized as `oq`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F.
+    #[inline(always)]
+    pub(crate) unsafe fn new<B: Act>(oq: &OutQuant) -> Out16 {
+        // SAFETY: AVX-512F by the contract; register-only.
+        unsafe {
+            Out16 {
+                zp: _mm512_set1_epi32(oq.out_zp),
+                big: _mm512_set1_epi32(1 << 24),
+                lo: _mm512_set1_epi32(oq.min),
+                hi: _mm512_set1_epi32(oq.max),
+                has_zp: oq.out_zp != 0,
+                // The narrowing store saturates to the output type: a clamp to its own range
+                // is it.
+                clamp_lo: oq.min > B::MIN,
+                clamp_hi: oq.max < B::MAX,
+                wide: B::MAX > 127,
+            }
+        }
+    }
+
+    /// `q.saturating_add(zp).clamp(min, max)` on each lane, stored as `B` to the lanes of
+    /// `km` from `dst`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F/BW; `dst + i` writable for each bit `i` of `km`, `B` the
+    /// type [`Out16::new`] was given.
+    #[inline(always)]
+    pub(crate) unsafe fn store<B: Act>(&self, q: __m512i, dst: *mut B, km: u16) {
+        // SAFETY: AVX-512F/BW by the contract; the stores write the lanes of `km` only (all 16
+        // for a whole mask), each writable by the contract.
+        unsafe {
+            let mut q = q;
+            if self.has_zp {
                 // saturating_add(zp) then the clamp: clamping to ±2^24 first is the same.
-                let nbig = _mm512_sub_epi32(_mm512_setzero_si512(), big);
-                q = _mm512_add_epi32(_mm512_min_epi32(_mm512_max_epi32(q, nbig), big), zp);
+                let nbig = _mm512_sub_epi32(_mm512_setzero_si512(), self.big);
+                q = _mm512_add_epi32(
+                    _mm512_min_epi32(_mm512_max_epi32(q, nbig), self.big),
+                    self.zp,
+                );
             }
-            if clamp_lo {
-                q = _mm512_max_epi32(q, lo);
+            if self.clamp_lo {
+                q = _mm512_max_epi32(q, self.lo);
             }
-            if clamp_hi {
-                q = _mm512_min_epi32(q, hi);
+            if self.clamp_hi {
+                q = _mm512_min_epi32(q, self.hi);
             }
-            let dst = out.as_mut_ptr().add(16 * g);
-            match (B::MAX > 127, lanes == 16) {
+            match (self.wide, km == u16::MAX) {
                 (true, true) => _mm256_storeu_si256(dst as *mut __m256i, _mm512_cvtsepi32_epi16(q)),
                 (true, false) => _mm512_mask_cvtsepi32_storeu_epi16(dst as *mut i16, km, q),
                 (false, true) => _mm_storeu_si128(dst as *mut __m128i, _mm512_cvtsepi32_epi8(q)),

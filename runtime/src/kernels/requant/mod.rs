@@ -409,6 +409,29 @@ impl ChannelParams {
         }
     }
 
+    /// x86_64: the block holding channels `[c0, c0 + n)` decoded for `Isa::requant_wide`
+    /// and the offset of `c0` in it, where the path has that formula and the channels allow
+    /// it (else `None`, the block decoded for the other formulas); for a kernel that
+    /// requantizes its sums in registers, a group's parameters loaded once for many pixels.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn wide_block<I: Isa>(
+        &mut self,
+        isa: I,
+        q: &ChannelQuant<'_>,
+        c0: usize,
+        n: usize,
+        total: usize,
+        zp: i32,
+    ) -> Option<(&avx512::Wide, usize)> {
+        self.ensure(isa, true, q, c0, n, total, zp, I::DSP_REQUANT);
+        match self.wide {
+            true => Some((&self.w, c0 - self.base)),
+            false => None,
+        }
+    }
+
     /// x86_64: [`ChannelParams::apply`] for several pixels' sums of the same `n` channels
     /// from `c0`: pixel `j`'s `acc[j][..n]` into `out[j * stride..][..n]`, the block checked
     /// and its parameters sliced once for all of them (per pixel, that bookkeeping cost
