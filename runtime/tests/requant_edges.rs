@@ -132,12 +132,14 @@ fn check<B: Act + PartialEq + std::fmt::Debug>(c: &Case, case: usize) {
         let (x, w) = (vec![0i16; n], vec![0i8; n * CHANNELS]);
         let s = pointwise(5, n);
         let xs = vec![0i16; s.in_len()];
+        let xs8 = vec![0i8; s.in_len()];
         let mut want_fc = vec![B::default(); CHANNELS];
         reference::fc(n, CHANNELS, &x, &w, &q, &oq, &mut want_fc);
         let mut want_pw = vec![B::default(); s.out_len()];
         reference::conv(&s, &xs, &w, &q, &oq, &mut want_pw);
         let d = depthwise();
         let (xd, wd) = (vec![0i16; d.in_len()], vec![0i8; 9 * CHANNELS]);
+        let xd8 = vec![0i8; d.in_len()];
         let mut want_dw = vec![B::default(); d.out_len()];
         reference::depthwise(&d, &xd, &wd, &q, &oq, &mut want_dw);
         for f in support::kernel_paths() {
@@ -153,6 +155,9 @@ fn check<B: Act + PartialEq + std::fmt::Debug>(c: &Case, case: usize) {
             fast::prepare(&s, false, &w, &mut wt);
             f.conv_prepared(&s, &xs, &w, &wt, &q, &oq, &mut got);
             report(&want_pw, &got, c, &oq, f, "pointwise", case);
+            // On int8 activations (the AVX-512 VNNI windowed kernel's, 16 pixels a sweep).
+            f.conv_prepared(&s, &xs8, &w, &wt, &q, &oq, &mut got);
+            report(&want_pw, &got, c, &oq, f, "pointwise on int8", case);
             let mut got = vec![B::default(); d.out_len()];
             f.depthwise(&d, &xd, &wd, &q, &oq, &mut got);
             report(&want_dw, &got, c, &oq, f, "depthwise", case);
@@ -160,6 +165,16 @@ fn check<B: Act + PartialEq + std::fmt::Debug>(c: &Case, case: usize) {
             fast::prepare(&d, true, &wd, &mut wt);
             f.depthwise_prepared(&d, &xd, &wd, &wt, &q, &oq, &mut got);
             report(&want_dw, &got, c, &oq, f, "depthwise_prepared", case);
+            f.depthwise_prepared(&d, &xd8, &wd, &wt, &q, &oq, &mut got);
+            report(
+                &want_dw,
+                &got,
+                c,
+                &oq,
+                f,
+                "depthwise_prepared on int8",
+                case,
+            );
         }
     }
 }

@@ -9,11 +9,14 @@
 //!
 //! `Σ (x - zp) w = Σ u w - (128 + zp) Σ w` exactly in wrapping i32, the correction folded
 //! into the biases once per call (`vnni::corrected_biases`), and the padding, `u(zp)`,
-//! cancels: the reference's bits.
+//! cancels: the reference's bits. Where the channels' multipliers and shifts allow (every
+//! exporter file's) a sweep's sums are requantized in registers (`requant/avx512.rs`'s
+//! one-multiply formula, the block's parameters loaded once a sweep).
 
 use super::vnni::{block_at, blocks, byte_planes, corrected_biases, groups, row_groups, COUT};
 use super::Avx512;
 use crate::kernels::dot::transposed::ROW;
+use crate::kernels::requant::avx512::{lanes_mask, Group16, Out16};
 use crate::kernels::requant::{ChannelParams, BLOCK};
 use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
 use core::arch::x86_64::*;
@@ -99,14 +102,22 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
         step: s.stride * s.cin,
     };
     let mut rq = ChannelParams::new();
+    let mut rq_wide = ChannelParams::new();
+    // SAFETY: AVX-512F by the contract.
+    let o16 = unsafe { Out16::new::<B>(oq) };
     let mut acc = [[0i32; ROW]; PX];
     for c0 in (0..s.cout).step_by(BLOCK) {
         let nc = (s.cout - c0).min(BLOCK);
+        // Where the chunk's multipliers and shifts allow (every exporter file's), each sweep's
+        // sums are requantized in registers, the block's parameters loaded once for its
+        // pixels; otherwise stored and requantized a tile at a time.
+        let wide = rq_wide.wide_block(isa, q, c0, nc, s.cout, oq.out_zp);
         for oy in 0..s.ho {
             let mut ox = 0;
             while ox < s.wo {
                 let n = (s.wo - ox).min(PX);
                 let at = (oy * s.stride * wp + ox * s.stride) * s.cin;
+                let o = &mut out[(oy * s.wo + ox) * s.cout..];
                 for b in c0 / 16..(c0 + nc).div_ceil(16) {
                     let (at_w, gstride) = block_at(nb, g, b);
                     let w = Weights {
@@ -118,34 +129,97 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
                     // SAFETY: AVX-512 VNNI by the contract; pixel `ox + r`'s groups read 4
                     // bytes at `at + r step + offs[k]`, at most its window's last row's
                     // start plus `4 rg <= kw cin + 3`, inside the `len` plane bytes; the
-                    // weights of block `b` (`sweep` checks them against `w`).
+                    // weights of block `b` (`sweep` checks them against `w`). A fused
+                    // store writes pixel `ox + r`'s channels `16 b + i < cout` (the mask),
+                    // inside `out` (checked above), from the block's decoded group `k +
+                    // col` (`wide_block`: channels `c0..c0 + nc` from `k`).
                     unsafe {
                         let p = plane.as_ptr().add(at);
+                        let mut sink = match wide {
+                            Some((wd, k)) => Sink::Out {
+                                p: Group16::load(wd, k + col),
+                                o: &o16,
+                                dst: o.as_mut_ptr().add(16 * b),
+                                step: s.cout,
+                                km: lanes_mask(s.cout - 16 * b),
+                            },
+                            None => Sink::Acc { acc: &mut acc, col },
+                        };
                         let mut r = 0;
                         for chunk in [16usize, 8, 4, 2, 1] {
                             while r + chunk <= n {
                                 let p = p.add(r * t.step);
                                 let w = &w;
-                                let a = &mut acc[r..r + chunk];
                                 match chunk {
-                                    16 => sweep::<16>(&t, p, w, bias, col, a),
-                                    8 => sweep::<8>(&t, p, w, bias, col, a),
-                                    4 => sweep::<4>(&t, p, w, bias, col, a),
-                                    2 => sweep::<2>(&t, p, w, bias, col, a),
-                                    _ => sweep::<1>(&t, p, w, bias, col, a),
+                                    16 => sink.put(r, &sweep::<16>(&t, p, w, bias)),
+                                    8 => sink.put(r, &sweep::<8>(&t, p, w, bias)),
+                                    4 => sink.put(r, &sweep::<4>(&t, p, w, bias)),
+                                    2 => sink.put(r, &sweep::<2>(&t, p, w, bias)),
+                                    _ => sink.put(r, &sweep::<1>(&t, p, w, bias)),
                                 }
                                 r += chunk;
                             }
                         }
                     }
                 }
-                let o = &mut out[(oy * s.wo + ox) * s.cout + c0..];
-                rq.apply_px(isa, q, c0, s.cout, nc, &acc[..n], oq, o, s.cout);
+                if wide.is_none() {
+                    rq.apply_px(isa, q, c0, s.cout, nc, &acc[..n], oq, &mut o[c0..], s.cout);
+                }
                 ox += n;
             }
         }
     }
     true
+}
+
+/// Where a sweep's sums go: into the tile's sums (columns `col..col + 16`), or requantized
+/// by the block's group `p` into codes, pixel `r`'s lanes of `km` at `dst + r step`. (One
+/// per block, its group meant for registers: the variants' sizes do not matter.)
+#[allow(clippy::large_enum_variant)]
+enum Sink<'a, B> {
+    Acc {
+        acc: &'a mut [[i32; ROW]; PX],
+        col: usize,
+    },
+    Out {
+        p: Group16,
+        o: &'a Out16,
+        dst: *mut B,
+        step: usize,
+        km: u16,
+    },
+}
+
+impl<B: Act> Sink<'_, B> {
+    /// Pixels `r..r + v.len()`'s sums `v`.
+    ///
+    /// # Safety
+    /// AVX-512F/BW; those pixels inside the tile (`Acc`) or their lanes of `km` writable
+    /// (`Out`).
+    #[inline(always)]
+    unsafe fn put(&mut self, r: usize, v: &[__m512i]) {
+        // SAFETY: as the caller states; `col + 16 <= ROW` for a tile's block.
+        unsafe {
+            match self {
+                Sink::Acc { acc, col } => {
+                    for (a, &sr) in acc[r..r + v.len()].iter_mut().zip(v) {
+                        _mm512_storeu_si512(a.as_mut_ptr().add(*col) as *mut _, sr);
+                    }
+                }
+                Sink::Out {
+                    p,
+                    o,
+                    dst,
+                    step,
+                    km,
+                } => {
+                    for (i, &sr) in v.iter().enumerate() {
+                        o.store(p.mbqm(sr), dst.add((r + i) * *step), *km);
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// What [`sweep`] reads besides its pixels and weights: the groups' offsets and the bytes
@@ -162,22 +236,19 @@ struct Weights<'a> {
 }
 
 /// `R` neighbouring output pixels (the first's bytes at `p`, the next `t.step` on) against
-/// one block's weights `w` over every group, plus the block's corrected biases, into
-/// columns `col..col + 16` of `acc`'s rows.
+/// one block's weights `w` over every group, plus the block's corrected biases.
 ///
 /// # Safety
-/// AVX-512F/BW/VNNI; the reads in range as [`conv`] states; `acc.len() == R`.
+/// AVX-512F/BW/VNNI; the reads in range as [`conv`] states.
 #[inline(always)]
 unsafe fn sweep<const R: usize>(
     t: &Tile<'_>,
     p: *const u8,
     w: &Weights<'_>,
     bias: &[i32],
-    col: usize,
-    acc: &mut [[i32; ROW]],
-) {
+) -> [__m512i; R] {
     let last = t.offs.len().saturating_sub(1) * w.gstride + 64;
-    assert!(acc.len() == R && bias.len() == 16 && col + 16 <= ROW && w.w.len() >= last);
+    assert!(bias.len() == 16 && w.w.len() >= last);
     // SAFETY: as the caller states; the weight loads read up to `last <= w.w.len()` bytes.
     unsafe {
         let mut s = [_mm512_setzero_si512(); R];
@@ -190,8 +261,9 @@ unsafe fn sweep<const R: usize>(
             }
         }
         let b = _mm512_loadu_si512(bias.as_ptr() as *const _);
-        for (a, sr) in acc.iter_mut().zip(s) {
-            _mm512_storeu_si512(a.as_mut_ptr().add(col) as *mut _, _mm512_add_epi32(sr, b));
+        for sr in s.iter_mut() {
+            *sr = _mm512_add_epi32(*sr, b);
         }
+        s
     }
 }
