@@ -1,7 +1,7 @@
 //! x86_64 int16 table lookup with interpolation on AVX2, 16 elements a step: one `vpgatherdd`
 //! per 8 reads the two neighbouring samples `t[k]` and `t[k + 1]` as one little-endian dword
 //! (at byte `2k`; `k <= 511`, so the last read ends at byte 1026 = the table's size), then
-//! the reference's formula lane for lane. Must equal
+//! the reference's formula lane for lane (its interpolation as one `vpmaddwd` of the pair). Must equal
 //! [`crate::kernels::reference::lut16`] bit for bit; the elements past the last whole step
 //! go through it. The int8 lookup with AVX-512 VBMI's byte permutes ([`lut8_vbmi`]).
 
@@ -24,6 +24,7 @@ pub(super) unsafe fn lut16(table: &[u8], x: &[i16], out: &mut [i16]) {
         let base = table.as_ptr() as *const i32;
         let off = _mm256_set1_epi32(32768);
         let (m127, r64) = (_mm256_set1_epi32(127), _mm256_set1_epi32(64));
+        let c128 = _mm256_set1_epi32(128);
         #[inline(always)]
         unsafe fn eight(
             base: *const i32,
@@ -31,23 +32,26 @@ pub(super) unsafe fn lut16(table: &[u8], x: &[i16], out: &mut [i16]) {
             off: __m256i,
             m127: __m256i,
             r64: __m256i,
+            c128: __m256i,
         ) -> __m256i {
             // SAFETY: AVX2 and the gather's reads in range, as `lut16` states.
             unsafe {
                 let u = _mm256_add_epi32(_mm256_cvtepi16_epi32(v), off);
                 let (k, f) = (_mm256_srli_epi32(u, 7), _mm256_and_si256(u, m127));
                 let g = _mm256_i32gather_epi32::<2>(base, k);
-                let lo = _mm256_srai_epi32(_mm256_slli_epi32(g, 16), 16);
-                let hi = _mm256_srai_epi32(g, 16);
-                let d = _mm256_mullo_epi32(_mm256_sub_epi32(hi, lo), f);
-                _mm256_add_epi32(lo, _mm256_srai_epi32(_mm256_add_epi32(d, r64), 7))
+                // `lo + ((hi - lo) f + 64) >> 7 = (lo (128 - f) + hi f + 64) >> 7` (128 lo
+                // is a whole multiple of 128), and the gathered dword is the pair `(lo, hi)`:
+                // one `vpmaddwd` against `(128 - f, f)` (both in 1..=128) instead of the
+                // unpacking and a two-uop `vpmulld`.
+                let c = _mm256_add_epi32(_mm256_slli_epi32(f, 16), _mm256_sub_epi32(c128, f));
+                _mm256_srai_epi32(_mm256_add_epi32(_mm256_madd_epi16(g, c), r64), 7)
             }
         }
         let mut i = 0;
         while i < wide {
             let v = _mm256_loadu_si256(x.as_ptr().add(i) as *const __m256i);
-            let a = eight(base, _mm256_castsi256_si128(v), off, m127, r64);
-            let b = eight(base, _mm256_extracti128_si256(v, 1), off, m127, r64);
+            let a = eight(base, _mm256_castsi256_si128(v), off, m127, r64, c128);
+            let b = eight(base, _mm256_extracti128_si256(v, 1), off, m127, r64, c128);
             // Saturating pack = the reference's clamp to int16; it packs per 128-bit lane.
             let p = _mm256_permute4x64_epi64(_mm256_packs_epi32(a, b), 0b11_01_10_00);
             _mm256_storeu_si256(out.as_mut_ptr().add(i) as *mut __m256i, p);
