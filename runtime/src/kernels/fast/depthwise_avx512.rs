@@ -19,7 +19,7 @@
 //! equal [`crate::kernels::reference::depthwise`] bit for bit.
 
 use super::Avx512;
-use crate::kernels::requant::avx512::{decode, Group16, Out16, Wide};
+use crate::kernels::requant::avx512::{decode, lanes_mask, Group16, Out16, Wide};
 use crate::kernels::requant::{ChannelParams, BLOCK};
 use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
 use core::arch::x86_64::*;
@@ -149,12 +149,23 @@ pub(super) unsafe fn depthwise<A: Act, B: Act>(
     let perm = unsafe { _mm512_loadu_si512(PERM.as_ptr() as *const _) };
     for c0 in (0..c).step_by(BLOCK) {
         let nc = (c - c0).min(BLOCK);
-        for (j, b) in bias[..nc].iter_mut().enumerate() {
-            let e = 2 * (c0 + j);
-            let sum = (sums[e] as u16 as u32 | (sums[e + 1] as u16 as u32) << 16) as i32;
-            let qb = &q.bias[4 * (c0 + j)..4 * (c0 + j) + 4];
-            let qb = i32::from_le_bytes([qb[0], qb[1], qb[2], qb[3]]);
-            *b = qb.wrapping_sub(zp.wrapping_mul(sum));
+        // The corrected biases `bias - zp Σ w`, 16 channels at a time (the scalar loop cost
+        // as much as a 4 x 4 layer's multiply-accumulates); a channel's `Σ w` is its two i16
+        // entries as one little-endian i32.
+        // SAFETY: AVX-512F by the contract. Group g reads the sums' 32 i16 from `2 (c0 + 16
+        // g)` (inside: `sums` holds whole blocks, `c0 + 16 g < c`) and the biases' bytes of
+        // the lanes below `nc` (`q` covers `c`), and writes `bias[16 g..16 g + 16]`, inside
+        // BLOCK as `16 g < nc <= BLOCK`.
+        unsafe {
+            let zpv = _mm512_set1_epi32(zp);
+            for g in 0..nc.div_ceil(CB) {
+                let km = lanes_mask(nc - CB * g);
+                let at = c0 + CB * g;
+                let sv = _mm512_loadu_si512(sums.as_ptr().add(2 * at) as *const _);
+                let qb = _mm512_maskz_loadu_epi32(km, q.bias.as_ptr().add(4 * at) as *const i32);
+                let b = _mm512_sub_epi32(qb, _mm512_mullo_epi32(zpv, sv));
+                _mm512_storeu_si512(bias.as_mut_ptr().add(CB * g) as *mut _, b);
+            }
         }
         // SAFETY: AVX-512F/BW by the contract; `q` covers `c0 + nc <= c` (checked above).
         let fused = unsafe { decode(q, c0, nc, &mut wide) };

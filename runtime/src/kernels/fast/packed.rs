@@ -24,6 +24,7 @@ use crate::kernels::dot::transposed::{self as tr, Fields, Transposed, CB, PX, RO
 use crate::kernels::requant::{ChannelParams, BLOCK};
 use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
 use core::arch::x86_64::*;
+use core::mem::MaybeUninit;
 
 /// Largest receptive field (`kh * kw * cin`) this kernel takes: its [`PX`] patches are on
 /// the stack (4 KiB). The paper's stem has 27, its widest pointwise layer 240.
@@ -80,7 +81,6 @@ pub(super) fn conv<I: Transposed, A: Act, B: Act>(
     if strip::takes(s) {
         return conv_strip(isa, s, x, wt, q, oq, out, &mut rq);
     }
-    let mut p = [0i16; PX * FIELD];
     let mut sums = Sums::new();
     let px = s.ho * s.wo;
     // A stride-1 pointwise layer on int16 activations with zero point 0 (every int16 tensor)
@@ -92,6 +92,12 @@ pub(super) fn conv<I: Transposed, A: Act, B: Act>(
             Some(x16)
         }
         _ => None,
+    };
+    // The patches (4 KiB), zeroed only where they are built.
+    let mut patches = MaybeUninit::<[i16; PX * FIELD]>::uninit();
+    let p: &mut [i16] = match direct {
+        Some(_) => &mut [],
+        None => patches.write([0; PX * FIELD]),
     };
     let mut i = 0;
     while i < px {
@@ -105,7 +111,7 @@ pub(super) fn conv<I: Transposed, A: Act, B: Act>(
                     // `fill` may write past the field: the odd field's pad back to 0.
                     p[j * even + field..j * even + even].fill(0);
                 }
-                (&p, even)
+                (&*p, even)
             }
         };
         let f = Fields {
@@ -167,11 +173,13 @@ fn conv_strip<I: Transposed, A: Act, B: Act>(
     }
 }
 
-/// A tile's sums and its channels' biases, zeroed once per call (5 KiB: per tile it cost a
-/// third of the stem); [`tile`] loads the biases once per chunk of channels (once per call
-/// for every layer of the paper's) rather than per tile.
+/// A tile's sums and its channels' biases: the sums zeroed once per call, and only by a call
+/// that stores them (4 KiB; per tile it cost a third of the stem, and a kernel that
+/// requantizes in registers never touches them); [`tile`] loads the biases once per chunk of
+/// channels (once per call for every layer of the paper's) rather than per tile.
 struct Sums {
-    acc: [[i32; ROW]; PX],
+    acc: MaybeUninit<[[i32; ROW]; PX]>,
+    zeroed: bool,
     bias: [i32; ROW],
     /// The first channel of the chunk `bias` holds (`usize::MAX`: none yet).
     bias_c0: usize,
@@ -181,10 +189,23 @@ impl Sums {
     #[inline(always)]
     fn new() -> Sums {
         Sums {
-            acc: [[0; ROW]; PX],
+            acc: MaybeUninit::uninit(),
+            zeroed: false,
             bias: [0; ROW],
             bias_c0: usize::MAX,
         }
+    }
+
+    /// The sums (zeroed the first time) and the biases.
+    #[inline(always)]
+    fn parts(&mut self) -> (&mut [[i32; ROW]; PX], &mut [i32; ROW], &mut usize) {
+        if !self.zeroed {
+            self.acc.write([[0; ROW]; PX]);
+            self.zeroed = true;
+        }
+        // SAFETY: written just above or by an earlier call (`zeroed`).
+        let acc = unsafe { self.acc.assume_init_mut() };
+        (acc, &mut self.bias, &mut self.bias_c0)
     }
 }
 
@@ -205,15 +226,15 @@ fn tile<I: Transposed, B: Act>(
     out: &mut [B],
 ) {
     let coutp = tr::padded_cout(cout);
-    let Sums { acc, bias, bias_c0 } = sums;
     // Channels in chunks of up to BLOCK (all of the paper's layers in one): every block of
     // the chunk summed, then each pixel's chunk requantized in one call.
     for c0 in (0..cout).step_by(BLOCK) {
         let nc = (cout - c0).min(BLOCK);
-        if *bias_c0 != c0 {
-            load_bias(q, c0, &mut bias[..nc]);
-            *bias_c0 = c0;
+        if sums.bias_c0 != c0 {
+            load_bias(q, c0, &mut sums.bias[..nc]);
+            sums.bias_c0 = c0;
         }
+        let bias = &sums.bias;
         // `chunk_px` takes pixels a whole number of pairs apart (patches are: `cin` even
         // when read in place, `even` apart when built); a last short group goes pixel by
         // pixel.
@@ -225,6 +246,9 @@ fn tile<I: Transposed, B: Act>(
                     continue;
                 }
             }
+        }
+        let (acc, bias, _) = sums.parts();
+        if n == PX && f.stride.is_multiple_of(2) {
             isa.chunk_px(f, wt, coutp, c0, nc, bias, acc);
         } else {
             for cb in (c0..c0 + nc).step_by(CB) {
@@ -266,7 +290,7 @@ fn tile_strip<I: Transposed, B: Act>(
     out: &mut [B],
 ) {
     let coutp = tr::padded_cout(cout);
-    let Sums { acc, bias, .. } = sums;
+    let (acc, bias, _) = sums.parts();
     // Channels in chunks of up to BLOCK (all of the paper's layers in one): every block of
     // the chunk summed, then each pixel's chunk requantized in one call.
     for c0 in (0..cout).step_by(BLOCK) {

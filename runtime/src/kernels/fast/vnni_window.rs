@@ -105,13 +105,19 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
     let mut rq_wide = ChannelParams::new();
     // SAFETY: AVX-512F by the contract.
     let o16 = unsafe { Out16::new::<B>(oq) };
-    let mut acc = [[0i32; ROW]; PX];
+    // The tile's sums (17 KiB), zeroed only for a chunk that stores them.
+    let mut acc = MaybeUninit::<[[i32; ROW]; PX]>::uninit();
+    let mut zeroed = false;
     for c0 in (0..s.cout).step_by(BLOCK) {
         let nc = (s.cout - c0).min(BLOCK);
         // Where the chunk's multipliers and shifts allow (every exporter file's), each sweep's
         // sums are requantized in registers, the block's parameters loaded once for its
         // pixels; otherwise stored and requantized a tile at a time.
         let wide = rq_wide.wide_block(isa, q, c0, nc, s.cout, oq.out_zp);
+        if wide.is_none() && !zeroed {
+            acc.write([[0; ROW]; PX]);
+            zeroed = true;
+        }
         for oy in 0..s.ho {
             let mut ox = 0;
             while ox < s.wo {
@@ -143,7 +149,11 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
                                 step: s.cout,
                                 km: lanes_mask(s.cout - 16 * b),
                             },
-                            None => Sink::Acc { acc: &mut acc, col },
+                            // Zeroed above for a chunk that is not wide.
+                            None => Sink::Acc {
+                                acc: acc.assume_init_mut(),
+                                col,
+                            },
                         };
                         let mut r = 0;
                         for chunk in [16usize, 8, 4, 2, 1] {
@@ -163,6 +173,8 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
                     }
                 }
                 if wide.is_none() {
+                    // SAFETY: zeroed above for a chunk that is not wide.
+                    let acc = unsafe { acc.assume_init_ref() };
                     rq.apply_px(isa, q, c0, s.cout, nc, &acc[..n], oq, &mut o[c0..], s.cout);
                 }
                 ox += n;
