@@ -1,14 +1,14 @@
-//! x86_64 int16 ADD: TFLite's formula of [`crate::kernels::reference::add`] lane for lane
+//! x86_64 ADD: TFLite's formula of [`crate::kernels::reference::add`] lane for lane
 //! (both inputs rescaled by `MBQM`, summed, requantized). On AVX2, 8 elements a step with
 //! `requant/avx2.rs`'s `mbqm8` on broadcast parameters, for files whose three multipliers are
 //! non-negative (every validated one), where `SRDHM`'s one saturating case (`MIN * MIN`)
-//! cannot occur; on AVX-512, 16 a step with `requant/avx512.rs`'s one multiply-add and shift
+//! cannot occur (int16); on AVX-512, int8 and int16 16 a step with `requant/avx512.rs`'s one multiply-add and shift
 //! per rescaling, for files whose shifts are also right ones (the exporter's). Any other,
 //! and the elements past the last whole step, run the reference. Must equal it bit for bit.
 
 use crate::kernels::requant::avx2::mbqm8;
 use crate::kernels::requant::avx512::Rescale16;
-use crate::kernels::{reference, AddParams};
+use crate::kernels::{reference, Act, AddParams};
 use core::arch::x86_64::*;
 
 /// [`reference::add`] on int16 with AVX2.
@@ -58,13 +58,14 @@ pub(super) unsafe fn add16(p: &AddParams, a: &[i16], b: &[i16], out: &mut [i16])
     reference::add(p, &a[wide..n], &b[wide..n], &mut out[wide..n]);
 }
 
-/// [`reference::add`] on int16 with AVX-512, or `false` (nothing written) where a
-/// multiplier is negative or a shift a left one.
+/// [`reference::add`] on int8 or int16 with AVX-512, or `false` (nothing written) where a
+/// multiplier is negative or a shift a left one. (For int8 this replaces AVX2's per-call
+/// tables, whose 512 scalar rescalings cost more than a paper layer's whole ADD.)
 ///
 /// # Safety
 /// The CPU must have AVX-512F/BW and AVX2. Call it from such an entry.
 #[inline(always)]
-pub(super) unsafe fn add16_avx512(p: &AddParams, a: &[i16], b: &[i16], out: &mut [i16]) -> bool {
+pub(super) unsafe fn add_avx512<A: Act>(p: &AddParams, a: &[A], b: &[A], out: &mut [A]) -> bool {
     // SAFETY: AVX-512F by the contract (register-only constructors).
     let (Some(ra), Some(rb), Some(ro)) = (unsafe {
         (
@@ -77,8 +78,9 @@ pub(super) unsafe fn add16_avx512(p: &AddParams, a: &[i16], b: &[i16], out: &mut
     };
     let n = out.len().min(a.len()).min(b.len());
     let wide = n - n % 16;
-    // SAFETY: AVX-512F/BW by the contract. Step i reads 16 i16 of `a` and `b` and writes 16 of
-    // `out` at `i`, `i + 16 <= wide <= n`, at most every slice's length.
+    let int16 = A::MAX > 127;
+    // SAFETY: AVX-512F/BW by the contract. Step i reads 16 elements of `a` and `b` and writes
+    // 16 of `out` at `i`, `i + 16 <= wide <= n`, at most every slice's length.
     unsafe {
         let ls = _mm_cvtsi32_si128(p.left_shift.min(30) as i32);
         let (za, zb) = (_mm512_set1_epi32(p.a_zp), _mm512_set1_epi32(p.b_zp));
@@ -90,8 +92,11 @@ pub(super) unsafe fn add16_avx512(p: &AddParams, a: &[i16], b: &[i16], out: &mut
         );
         let mut i = 0;
         while i < wide {
-            let ld = |s: &[i16]| {
-                _mm512_cvtepi16_epi32(_mm256_loadu_si256(s.as_ptr().add(i) as *const __m256i))
+            let ld = |s: &[A]| match int16 {
+                true => {
+                    _mm512_cvtepi16_epi32(_mm256_loadu_si256(s.as_ptr().add(i) as *const __m256i))
+                }
+                false => _mm512_cvtepi8_epi32(_mm_loadu_si128(s.as_ptr().add(i) as *const __m128i)),
             };
             // As the reference: the left shift cannot overflow a validated file's codes, and
             // wraps (as its `wrapping_shl`) for a hand-made one.
@@ -101,11 +106,13 @@ pub(super) unsafe fn add16_avx512(p: &AddParams, a: &[i16], b: &[i16], out: &mut
             // saturating_add(zp) then the clamp: clamping to ±2^24 first is the same.
             let nbig = _mm512_sub_epi32(_mm512_setzero_si512(), big);
             let q = _mm512_add_epi32(_mm512_min_epi32(_mm512_max_epi32(q, nbig), big), zo);
+            // Clamped within the type's range: the saturating narrowing is exact.
             let q = _mm512_min_epi32(_mm512_max_epi32(q, lo), hi);
-            _mm256_storeu_si256(
-                out.as_mut_ptr().add(i) as *mut __m256i,
-                _mm512_cvtsepi32_epi16(q),
-            );
+            let dst = out.as_mut_ptr().add(i);
+            match int16 {
+                true => _mm256_storeu_si256(dst as *mut __m256i, _mm512_cvtsepi32_epi16(q)),
+                false => _mm_storeu_si128(dst as *mut __m128i, _mm512_cvtsepi32_epi8(q)),
+            }
             i += 16;
         }
     }

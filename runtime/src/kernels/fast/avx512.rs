@@ -118,18 +118,16 @@ pub(super) unsafe fn conv_vnni<A: Act, B: Act>(
     }
 }
 
-/// TFLite's ADD: int16 16 elements a step (`add_x86.rs`) where its rescalings allow, AVX2's
+/// TFLite's ADD: 16 elements a step (`add_x86.rs`) where its rescalings allow, AVX2's
 /// otherwise.
 ///
 /// # Safety
 /// The CPU must have AVX-512F/BW/VNNI and AVX2 (the caller holds an [`Avx512`]).
 #[target_feature(enable = "avx2,avx512f,avx512bw,avx512vnni")]
 pub(super) unsafe fn add<A: Act>(i: Avx512, p: &AddParams, a: &[A], b: &[A], out: &mut [A]) {
-    if let (Some(a16), Some(b16), Some(o16)) = (A::as_i16(a), A::as_i16(b), A::as_i16_mut(out)) {
-        // SAFETY: AVX-512F/BW and AVX2 by this function's contract, and this is such an entry.
-        if unsafe { super::add_x86::add16_avx512(p, a16, b16, o16) } {
-            return;
-        }
+    // SAFETY: AVX-512F/BW and AVX2 by this function's contract, and this is such an entry.
+    if unsafe { super::add_x86::add_avx512(p, a, b, out) } {
+        return;
     }
     // SAFETY: AVX2 by this function's contract.
     unsafe { super::avx2::add(i.avx2(), p, a, b, out) }

@@ -18,7 +18,6 @@
 //! connected layer as `[1, n]`). Padding rows hold the zero point, whose terms the
 //! correction cancels, as the reference's skipped taps add nothing.
 
-use super::rows::load_bias;
 use super::Avx512;
 use crate::kernels::requant::{ChannelParams, BLOCK};
 use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
@@ -128,13 +127,32 @@ pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
 }
 
 /// Each channel's bias with the sign flip's correction, `bias - flip Σ w` (`flip` 32768 for
-/// int16 inputs, `128 + zp` for int8), from the prepared sums `sums`.
-pub(super) fn corrected_biases(q: &ChannelQuant<'_>, sums: &[u8], flip: i32, base: &mut [i32]) {
-    load_bias(q, 0, base);
-    for (c, b) in base.iter_mut().enumerate() {
-        let s = &sums[4 * c..4 * c + 4];
-        let sum = i32::from_le_bytes([s[0], s[1], s[2], s[3]]);
-        *b = b.wrapping_sub(flip.wrapping_mul(sum));
+/// int16 inputs, `128 + zp` for int8), from the prepared sums `sums` (whole blocks of 16),
+/// 16 channels at a time.
+///
+/// # Safety
+/// The CPU must have AVX-512F/BW; call it from such an entry. `q` covers `base.len()`
+/// channels and `sums` holds `4 * 16 * ceil(base.len() / 16)` bytes.
+#[inline(always)]
+pub(super) unsafe fn corrected_biases(
+    q: &ChannelQuant<'_>,
+    sums: &[u8],
+    flip: i32,
+    base: &mut [i32],
+) {
+    let n = base.len();
+    assert!(q.bias.len() >= 4 * n && sums.len() >= 64 * n.div_ceil(16));
+    // SAFETY: AVX-512F/BW by the contract. Group g reads 64 bytes of `sums` at `64 g` (inside,
+    // asserted) and the biases and writes `base` at the lanes below `n` only (the mask).
+    unsafe {
+        let fv = _mm512_set1_epi32(flip);
+        for g in 0..n.div_ceil(16) {
+            let km = crate::kernels::requant::avx512::lanes_mask(n - 16 * g);
+            let sv = _mm512_loadu_si512(sums.as_ptr().add(64 * g) as *const _);
+            let bv = _mm512_maskz_loadu_epi32(km, q.bias.as_ptr().add(64 * g) as *const i32);
+            let v = _mm512_sub_epi32(bv, _mm512_mullo_epi32(fv, sv));
+            _mm512_mask_storeu_epi32(base.as_mut_ptr().add(16 * g), km, v);
+        }
     }
 }
 
@@ -189,6 +207,7 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
     let base: &[i32] = unsafe {
         let b = core::slice::from_raw_parts_mut(base.as_mut_ptr() as *mut i32, 16 * nb);
         b[s.cout..].fill(0);
+        // `q` covers `cout` (checked above), `sums` holds the layer's blocks.
         corrected_biases(q, sums, flip, &mut b[..s.cout]);
         b
     };

@@ -90,7 +90,9 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
         &*p
     };
     let mut base = [0i32; COUT + 16];
-    corrected_biases(q, sums, 128i32.wrapping_add(oq.in_zp), &mut base[..s.cout]);
+    // SAFETY: AVX-512F/BW by the contract; `q` covers `cout` (checked above), `sums` holds
+    // the layer's blocks.
+    unsafe { corrected_biases(q, sums, 128i32.wrapping_add(oq.in_zp), &mut base[..s.cout]) };
     // Group `(ky, j)`'s offset from its pixel's first byte.
     let mut offs = [0usize; GROUPS];
     let rg = row_groups(s);
