@@ -321,12 +321,7 @@ impl Transposed for Avx512 {
         let nb = nc.div_ceil(CB);
         let mut b = 0;
         while b < nb {
-            // 1 block alone, 2 and 4 as pairs, else threes first (5 = 3 + 2).
-            let take = match nb - b {
-                1 => 1,
-                2 | 4 => 2,
-                _ => 3,
-            };
+            let take = take_of(nb - b);
             let (cb, o) = (c0 + b * CB, b * CB);
             match take {
                 1 => chunk::<1>(self, f, wt, coutp, cb, &bias[o..], acc, o),
@@ -357,12 +352,7 @@ impl Transposed for Avx512 {
         let nb = nc.div_ceil(CB);
         let mut b = 0;
         while b < nb {
-            // As `chunk_px` takes them.
-            let take = match nb - b {
-                1 => 1,
-                2 | 4 => 2,
-                _ => 3,
-            };
+            let take = take_of(nb - b);
             let (cb, o) = (c0 + b * CB, b * CB);
             let p = (w, k + o, &o16);
             match take {
@@ -373,6 +363,17 @@ impl Transposed for Avx512 {
             b += take;
         }
         true
+    }
+}
+
+/// Blocks a sweep takes of the `left` still to sum: 1 alone, 2 and 4 as pairs, else threes
+/// first (5 = 3 + 2).
+#[inline(always)]
+fn take_of(left: usize) -> usize {
+    match left {
+        1 => 1,
+        2 | 4 => 2,
+        _ => 3,
     }
 }
 
