@@ -64,18 +64,41 @@ fn main() {
         total.push((Instant::now() - t0).as_nanos() as u64);
     }
     let us = |ns: u64| ns as f64 / 1000.0;
+    let tensors = p.file().tensors();
+    let dims = |t: model_format::TensorId| {
+        let d = tensors[t as usize].dims();
+        d.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join("x")
+    };
+    let ops: Vec<_> = p.file().ops().collect();
+    println!(
+        "{:>4} {:<16} {:>12} {:>12} {:>9} {:>7} {:>9}",
+        "op", "kind", "input", "output", "MACs", "us", "GMAC/s"
+    );
     let mut by_kind: Vec<(&str, u64)> = Vec::new();
     for (i, v) in per_op.iter_mut().enumerate().filter(|(_, v)| !v.is_empty()) {
         v.sort_unstable();
         let median = v[v.len() / 2];
-        print!("op{i} {:.1}  ", us(median));
         let kind = kinds.get(i).copied().unwrap_or("?");
+        if let Some(op) = ops.get(i) {
+            let io = model_format::op_io(op);
+            let macs = model_format::check_op(i as u16, op, tensors).unwrap_or(0);
+            let rate = macs as f64 / median.max(1) as f64;
+            println!(
+                "{i:>4} {kind:<16} {:>12} {:>12} {macs:>9} {:>7.2} {rate:>9.1}",
+                dims(io.inputs[0]),
+                dims(io.output),
+                us(median)
+            );
+        }
         match by_kind.iter_mut().find(|(k, _)| *k == kind) {
             Some((_, t)) => *t += median,
             None => by_kind.push((kind, median)),
         }
     }
-    println!("\n{path}");
+    println!("{path}");
     for (kind, t) in &by_kind {
         print!("{kind} {:.1} us  ", us(*t));
     }
