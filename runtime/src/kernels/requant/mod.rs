@@ -157,21 +157,13 @@ const FOLD_ZP: bool = cfg!(reins_arm_dsp);
 ///
 /// The arrays start uninitialised: zeroing their 8 KiB on every kernel call cost the
 /// Cortex-M4 about 4,000 instructions a call, and only `[0, len)` is ever read, which
-/// `ensure` has just written (`written` hands out exactly that range).
+/// `ensure` has just written (`written` hands out exactly that range). The scalars are
+/// declared first: laid out between the arrays, their zero stores were merged with the
+/// uninitialised bytes beside them into a 3 KiB `memset` every call. x86_64 pins that order
+/// (`repr(C)`); on the Cortex-M4 the compiler's own layout of it measured fewer instructions
+/// a step (7.30 M for the paper's int16 file, against 7.35 M with `repr(C)`).
+#[cfg_attr(target_arch = "x86_64", repr(C))]
 pub struct ChannelParams {
-    m: [MaybeUninit<i32>; BLOCK],
-    left: [MaybeUninit<i32>; BLOCK],
-    right: [MaybeUninit<i32>; BLOCK],
-    mask: [MaybeUninit<i32>; BLOCK],
-    /// `2^(32 - right)` as a u32 bit pattern (0 for `right = 0`): the SSE2 path's variable
-    /// right shift is a multiply-high by it.
-    rmul: [MaybeUninit<i32>; BLOCK],
-    /// `(m, 2^(right - 2), right - 1)` per channel, for [`requant_dsp`] (meaningful when
-    /// `dsp`), side by side: the Cortex-M4 loads a channel's three with one `LDM`. There
-    /// (`reins_arm_dsp`) the middle one also holds the output's zero point, `zp 2^(right -
-    /// 1)` added: `(hi + zp 2^sh) >> sh = (hi >> sh) + zp` exactly, so the zero point costs
-    /// no instruction an output (a block where the sum could overflow is not `dsp`).
-    dsp_k: [MaybeUninit<[i32; 3]>; BLOCK],
     base: usize,
     len: usize,
     /// The output zero point the block was decoded for.
@@ -188,6 +180,19 @@ pub struct ChannelParams {
     /// a non-negative multiplier and no left shift.
     #[cfg(target_arch = "x86_64")]
     wide: bool,
+    m: [MaybeUninit<i32>; BLOCK],
+    left: [MaybeUninit<i32>; BLOCK],
+    right: [MaybeUninit<i32>; BLOCK],
+    mask: [MaybeUninit<i32>; BLOCK],
+    /// `2^(32 - right)` as a u32 bit pattern (0 for `right = 0`): the SSE2 path's variable
+    /// right shift is a multiply-high by it.
+    rmul: [MaybeUninit<i32>; BLOCK],
+    /// `(m, 2^(right - 2), right - 1)` per channel, for [`requant_dsp`] (meaningful when
+    /// `dsp`), side by side: the Cortex-M4 loads a channel's three with one `LDM`. There
+    /// (`reins_arm_dsp`) the middle one also holds the output's zero point, `zp 2^(right -
+    /// 1)` added: `(hi + zp 2^sh) >> sh = (hi >> sh) + zp` exactly, so the zero point costs
+    /// no instruction an output (a block where the sum could overflow is not `dsp`).
+    dsp_k: [MaybeUninit<[i32; 3]>; BLOCK],
     #[cfg(target_arch = "x86_64")]
     w: avx512::Wide,
 }
