@@ -18,8 +18,9 @@
 //! and requantized in one call. Sums wrap in i32 like the reference's. Must
 //! equal [`crate::kernels::reference::depthwise`] bit for bit.
 
+use super::vnni::corrected_biases;
 use super::Avx512;
-use crate::kernels::requant::avx512::{decode, lanes_mask, Group16, Out16, Wide};
+use crate::kernels::requant::avx512::{Group16, Out16};
 use crate::kernels::requant::{ChannelParams, BLOCK};
 use crate::kernels::{Act, ChannelQuant, ConvShape, OutQuant};
 use core::arch::x86_64::*;
@@ -135,10 +136,7 @@ pub(super) unsafe fn depthwise<A: Act, B: Act>(
     }
     delta[taps] = delta[taps - 1];
     let mut rq = ChannelParams::new();
-    // A chunk's requantization decoded 16 channels at a time, where its multipliers and
-    // shifts allow (every exporter file's): each block's sums are then requantized in
-    // registers as they are made, with the group's parameters loaded once a row.
-    let mut wide = Wide::new();
+    let mut rq_wide = ChannelParams::new();
     // SAFETY: AVX-512F/BW by the contract.
     let o16 = unsafe { Out16::new::<B>(oq) };
     // An output row's sums, pixel `ox`'s chunk at `ox ncp..` (`ncp`: the chunk's channels
@@ -149,26 +147,20 @@ pub(super) unsafe fn depthwise<A: Act, B: Act>(
     let perm = unsafe { _mm512_loadu_si512(PERM.as_ptr() as *const _) };
     for c0 in (0..c).step_by(BLOCK) {
         let nc = (c - c0).min(BLOCK);
-        // The corrected biases `bias - zp Σ w`, 16 channels at a time (the scalar loop cost
-        // as much as a 4 x 4 layer's multiply-accumulates); a channel's `Σ w` is its two i16
-        // entries as one little-endian i32.
-        // SAFETY: AVX-512F by the contract. Group g reads the sums' 32 i16 from `2 (c0 + 16
-        // g)` (inside: `sums` holds whole blocks, `c0 + 16 g < c`) and the biases' bytes of
-        // the lanes below `nc` (`q` covers `c`), and writes `bias[16 g..16 g + 16]`, inside
-        // BLOCK as `16 g < nc <= BLOCK`.
+        // The corrected biases `bias - zp Σ w` (the scalar loop cost as much as a 4 x 4
+        // layer's multiply-accumulates); a channel's `Σ w` is its two i16 entries as one
+        // little-endian i32.
+        // SAFETY: AVX-512F/BW by the contract; `q` covers `c` (checked above), `sums` holds
+        // whole blocks of 16 channels' sums, 4 bytes each, so from `c0` the `64 ceil(nc /
+        // 16)` bytes `corrected_biases` reads.
         unsafe {
-            let zpv = _mm512_set1_epi32(zp);
-            for g in 0..nc.div_ceil(CB) {
-                let km = lanes_mask(nc - CB * g);
-                let at = c0 + CB * g;
-                let sv = _mm512_loadu_si512(sums.as_ptr().add(2 * at) as *const _);
-                let qb = _mm512_maskz_loadu_epi32(km, q.bias.as_ptr().add(4 * at) as *const i32);
-                let b = _mm512_sub_epi32(qb, _mm512_mullo_epi32(zpv, sv));
-                _mm512_storeu_si512(bias.as_mut_ptr().add(CB * g) as *mut _, b);
-            }
+            let sb = core::slice::from_raw_parts(sums.as_ptr() as *const u8, 2 * sums.len());
+            corrected_biases(q, c0, &sb[4 * c0..], zp, &mut bias[..nc]);
         }
-        // SAFETY: AVX-512F/BW by the contract; `q` covers `c0 + nc <= c` (checked above).
-        let fused = unsafe { decode(q, c0, nc, &mut wide) };
+        // Where the chunk's multipliers and shifts allow (every exporter file's), each
+        // block's sums are requantized in registers as they are made, the group's parameters
+        // loaded once a row.
+        let wide = rq_wide.wide_block(isa, q, c0, nc, c, oq.out_zp);
         let ncp = nc.div_ceil(CB) * CB;
         // SAFETY: `wo ncp <= WO BLOCK` elements; `row` writes every one for each output row
         // (`wo` pixels x the chunk's blocks) before the slice below is read.
@@ -198,12 +190,12 @@ pub(super) unsafe fn depthwise<A: Act, B: Act>(
                 // windows are, and the extra pixel), `ch + 16 <= c` or masked to `c`. The
                 // fused sink writes pixel `ox`'s lanes of `km` at `ox c` of `o`: output
                 // `(oy wo + ox) c + ch + i`, `ch + i < c`, inside `out` (checked above); its
-                // group is decoded (`fused`: channels `ch - c0..` of the chunk's, `ch - c0`
+                // group is decoded (`wide_block`: channels `c0..c0 + nc` from `k`, `ch - c0`
                 // a multiple of 16 below `nc`).
                 unsafe {
-                    if fused {
+                    if let Some((wd, k0)) = wide {
                         let mut sink = Requantized {
-                            p: Group16::load(&wide, ch - c0),
+                            p: Group16::load(wd, k0 + ch - c0),
                             o: o16,
                             dst: o.as_mut_ptr(),
                             step: c,
@@ -219,7 +211,7 @@ pub(super) unsafe fn depthwise<A: Act, B: Act>(
                     }
                 }
             }
-            if !fused {
+            if wide.is_none() {
                 let o = &mut out[oy * s.wo * c + c0..];
                 rq.apply_rows(isa, q, c0, c, nc, acc, ncp, oq, o, c);
             }

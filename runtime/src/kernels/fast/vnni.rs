@@ -126,30 +126,34 @@ pub fn prepare(s: &ConvShape, w: &[i8], out: &mut [i16]) {
     }
 }
 
-/// Each channel's bias with the sign flip's correction, `bias - flip Σ w` (`flip` 32768 for
-/// int16 inputs, `128 + zp` for int8), from the prepared sums `sums` (whole blocks of 16),
-/// 16 channels at a time.
+/// Channels `c0..c0 + base.len()`'s biases with the zero point's correction, `bias - flip Σ
+/// w`, from their prepared weight sums `sums` (one little-endian i32 a channel, whole blocks
+/// of 16), 16 channels at a time: for the VNNI kernels `flip` is the sign flip (32768 for
+/// int16 inputs, `128 + zp` for int8), for the depthwise one the input's zero point.
 ///
 /// # Safety
-/// The CPU must have AVX-512F/BW; call it from such an entry. `q` covers `base.len()`
+/// The CPU must have AVX-512F/BW; call it from such an entry. `q` covers `c0 + base.len()`
 /// channels and `sums` holds `4 * 16 * ceil(base.len() / 16)` bytes.
 #[inline(always)]
 pub(super) unsafe fn corrected_biases(
     q: &ChannelQuant<'_>,
+    c0: usize,
     sums: &[u8],
     flip: i32,
     base: &mut [i32],
 ) {
     let n = base.len();
-    assert!(q.bias.len() >= 4 * n && sums.len() >= 64 * n.div_ceil(16));
+    assert!(q.bias.len() >= 4 * (c0 + n) && sums.len() >= 64 * n.div_ceil(16));
     // SAFETY: AVX-512F/BW by the contract. Group g reads 64 bytes of `sums` at `64 g` (inside,
-    // asserted) and the biases and writes `base` at the lanes below `n` only (the mask).
+    // asserted) and the biases of its lanes below `n` from channel `c0 + 16 g` (inside,
+    // asserted), and writes `base` at those lanes only (the mask).
     unsafe {
         let fv = _mm512_set1_epi32(flip);
+        let bias = q.bias.as_ptr().add(4 * c0);
         for g in 0..n.div_ceil(16) {
             let km = crate::kernels::requant::avx512::lanes_mask(n - 16 * g);
             let sv = _mm512_loadu_si512(sums.as_ptr().add(64 * g) as *const _);
-            let bv = _mm512_maskz_loadu_epi32(km, q.bias.as_ptr().add(64 * g) as *const i32);
+            let bv = _mm512_maskz_loadu_epi32(km, bias.add(64 * g) as *const i32);
             let v = _mm512_sub_epi32(bv, _mm512_mullo_epi32(fv, sv));
             _mm512_mask_storeu_epi32(base.as_mut_ptr().add(16 * g), km, v);
         }
@@ -208,7 +212,7 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
         let b = core::slice::from_raw_parts_mut(base.as_mut_ptr() as *mut i32, 16 * nb);
         b[s.cout..].fill(0);
         // `q` covers `cout` (checked above), `sums` holds the layer's blocks.
-        corrected_biases(q, sums, flip, &mut b[..s.cout]);
+        corrected_biases(q, 0, sums, flip, &mut b[..s.cout]);
         b
     };
     let mut rq = ChannelParams::new();

@@ -92,7 +92,15 @@ pub(super) unsafe fn conv<A: Act, B: Act>(
     let mut base = [0i32; COUT + 16];
     // SAFETY: AVX-512F/BW by the contract; `q` covers `cout` (checked above), `sums` holds
     // the layer's blocks.
-    unsafe { corrected_biases(q, sums, 128i32.wrapping_add(oq.in_zp), &mut base[..s.cout]) };
+    unsafe {
+        corrected_biases(
+            q,
+            0,
+            sums,
+            128i32.wrapping_add(oq.in_zp),
+            &mut base[..s.cout],
+        )
+    };
     // Group `(ky, j)`'s offset from its pixel's first byte.
     let mut offs = [0usize; GROUPS];
     let rg = row_groups(s);
