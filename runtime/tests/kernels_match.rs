@@ -698,7 +698,8 @@ fn int16_lookup_interpolates_between_samples() {
 
 /// Every int16 code through each path's table lookup gives the reference's value, on a
 /// random table whose neighbouring samples differ by up to the whole int16 range (the
-/// interpolation's widest products), in slices of every length mod 16 (the SIMD tail).
+/// interpolation's widest products), in slices of every length up to two steps of 64 (the
+/// SIMD tails of the AVX2 and the VBMI kernels).
 #[test]
 fn int16_lookup_paths_match_on_every_code() {
     let mut rng = Rng(77);
@@ -715,7 +716,7 @@ fn int16_lookup_paths_match_on_every_code() {
         let mut got = vec![0i16; x.len()];
         f.lut16(&table, &x, &mut got);
         assert_eq!(want, got, "path {}", f.path());
-        for n in 0..17 {
+        for n in 0..130 {
             let mut short = vec![0i16; n];
             f.lut16(&table, &x[1000..1000 + n], &mut short);
             assert_eq!(

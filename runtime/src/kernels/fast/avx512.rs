@@ -143,3 +143,14 @@ pub(super) unsafe fn lut_vbmi(_: Avx512, table: &[u8; 256], x: &[i8], out: &mut 
     // SAFETY: AVX-512F/BW/VBMI by this function's contract, and this is such an entry.
     unsafe { super::lut_x86::lut8_vbmi(table, x, out) }
 }
+
+/// The int16 table lookup with byte permutes (`lut_x86.rs`), 64 elements a step.
+///
+/// # Safety
+/// The CPU must have AVX-512F/BW and AVX-512 VBMI (the caller holds an [`Avx512`] whose
+/// `vbmi()` is true).
+#[target_feature(enable = "avx512f,avx512bw,avx512vbmi")]
+pub(super) unsafe fn lut16_vbmi(_: Avx512, table: &[u8], x: &[i16], out: &mut [i16]) {
+    // SAFETY: AVX-512F/BW/VBMI by this function's contract, and this is such an entry.
+    unsafe { super::lut_x86::lut16_vbmi(table, x, out) }
+}

@@ -18,7 +18,7 @@
 //! `pointwise.rs`, `depthwise.rs` (on the
 //! Cortex-M4 by tap pairs, `dot/arm_dw_pairs.rs`), `fc.rs`, `add.rs`, `lut.rs` (the int16
 //! table lookup by word loads, the Cortex-M4's int8 one four a word; `lut_x86.rs`, by
-//! gathers);
+//! gathers on AVX2 and byte permutes with AVX-512 VBMI);
 //! `rows.rs` holds what they share (the scratch, the row sweeps). This file holds
 //! [`Fast`], the kernels bound to one [`KernelPath`], and the dispatch to each path.
 //!
@@ -437,8 +437,8 @@ impl Fast {
     }
 
     /// Elementwise int16 lookup with interpolation: [`super::reference::lut16`]'s formula
-    /// with both samples read as one word (`lut.rs`), or on the AVX2 and AVX-512 paths a
-    /// gather of both per element (`lut_x86.rs`).
+    /// with both samples read as one word (`lut.rs`), on the AVX2 path (and AVX-512 without
+    /// VBMI) a gather of both per element, with AVX-512 VBMI byte permutes (`lut_x86.rs`).
     pub fn lut16(self, table: &[u8], x: &[i16], out: &mut [i16]) {
         lut16(Some(self), table, x, out)
     }
@@ -479,12 +479,20 @@ pub(crate) fn lut(fast: Option<Fast>, table: &[u8; 256], x: &[i8], out: &mut [i8
     reference::lut(table, x, out)
 }
 
-/// [`Fast::lut16`] on `fast` (a gather on AVX2, `lut.rs`'s word loads elsewhere), or the
-/// reference for `None`.
+/// [`Fast::lut16`] on `fast` (byte permutes with AVX-512 VBMI, a gather on AVX2, `lut.rs`'s
+/// word loads elsewhere), or the reference for `None`.
 #[inline(always)]
 pub(crate) fn lut16(fast: Option<Fast>, table: &[u8], x: &[i16], out: &mut [i16]) {
     #[cfg(target_arch = "x86_64")]
     {
+        if let Some(Fast(Token::Avx512(i))) = fast {
+            if i.vbmi() {
+                // SAFETY: `i` is an `Avx512`, which `Avx512::new` returns only after detecting
+                // AVX-512F/BW (and VNNI, AVX2), and its `vbmi()` is true only where it also
+                // detected AVX-512 VBMI: this CPU has them.
+                return unsafe { avx512::lut16_vbmi(i, table, x, out) };
+            }
+        }
         let avx2 = match fast {
             Some(Fast(Token::Avx2(i))) => Some(i),
             Some(Fast(Token::Avx512(i))) => Some(i.avx2()),
