@@ -13,8 +13,9 @@
 # activations, and paper-rel-0.5-int8.rpol; random weights, 3.58 M MACs a step, regenerated
 # with the golden files) to measure what a user deploys; EMBEDDED_PAPER=0 skips those (saves
 # two firmware links, ~30 s each). For every policy it prints the instructions of the first
-# step per op kind (stem, pointwise, depthwise, FC, Conv1D, tables, ...) with their MACs
-# per instruction; the rest of a step (input quantisation, masks, argmax) is "outside ops".
+# step and of the second (every later step's cost: the head's Conv1d rows carry over) per op
+# kind (stem, pointwise, depthwise, FC, Conv1D, tables, ...) with their MACs per
+# instruction; the rest of a step (input quantisation, masks, argmax) is "outside ops".
 # The paper policies run over 100 seeded random inputs and the adversarial ones (all-0 and
 # all-255 frames, NaN/inf scalars, both steering extremes), and the check fails unless every
 # step after the first costs the same (see same_cost below); the first is reported apart; and
@@ -61,24 +62,29 @@ cargo build -q -p runtime --example embedded_host
 HOST_BIN=$ROOT/target/debug/examples/embedded_host
 [ -n "${CARGO_TARGET_DIR:-}" ] && HOST_BIN=$CARGO_TARGET_DIR/debug/examples/embedded_host
 
-# breakdown OPS DEVICE: instructions of step 0 per op kind, from the host's op list
-# (`op INDEX KIND MACS`) and the firmware's `# op INDEX instructions N` lines.
+# breakdown OPS DEVICE: instructions per op kind of step 0 (which fills the history and
+# computes every Conv1d row) and of step 1 (what every later step costs: the head's Conv1d
+# rows carry over), from the host's op list (`op INDEX KIND MACS`) and the firmware's `# op
+# INDEX instructions N in step S` lines.
 breakdown() {
-  awk '
-    NR == FNR { kind[$2] = $3; macs[$2] = $4; next }
-    /^# op [0-9]+ instructions / { k = kind[$3]; if (!(k in ins)) order[++n] = k; ins[k] += $5; m[k] += macs[$3]; tot += $5; mt += macs[$3] }
-    /^# step 0 instructions / { step = $5 }
-    END {
-      if (tot == 0) exit
-      printf "instructions of step 0 by op kind:\n"
-      printf "  %-16s %12s %7s %10s %9s\n", "kind", "instructions", "share", "MACs", "MAC/instr"
-      for (i = 1; i <= n; i++) {
-        k = order[i]
-        printf "  %-16s %12d %6.1f%% %10d %9.3f\n", k, ins[k], 100 * ins[k] / step, m[k], (ins[k] > 0 ? m[k] / ins[k] : 0)
-      }
-      printf "  %-16s %12d %6.1f%%\n", "outside ops", step - tot, 100 * (step - tot) / step
-      printf "  %-16s %12d %6.1f%% %10d %9.3f\n", "step", step, 100, mt, mt / step
-    }' "$1" "$2"
+  for s in 0 1; do
+    awk -v s="$s" '
+      NR == FNR { kind[$2] = $3; macs[$2] = $4; next }
+      /^# op [0-9]+ instructions / && $8 == s { k = kind[$3]; if (!(k in ins)) order[++n] = k; ins[k] += $5; m[k] += macs[$3]; tot += $5; mt += macs[$3] }
+      /^# step [0-9]+ instructions / && $3 == s { step = $5 }
+      END {
+        if (tot == 0 || step == 0) exit
+        printf "instructions of step %d by op kind%s:\n", s, (s == 0 ? " (the first of an episode)" : " (every later step)")
+        printf "  %-16s %12s %7s %10s %9s\n", "kind", "instructions", "share", "MACs", "MAC/instr"
+        for (i = 1; i <= n; i++) {
+          k = order[i]
+          printf "  %-16s %12d %6.1f%% %10d %9.3f\n", k, ins[k], 100 * ins[k] / step, m[k], (ins[k] > 0 ? m[k] / ins[k] : 0)
+        }
+        printf "  %-16s %12d %6.1f%%\n", "outside ops", step - tot, 100 * (step - tot) / step
+        printf "  %-16s %12d %6.1f%% %10d %9.3f\n", "step", step, 100, mt, mt / step
+        if (s == 1) printf "  (MACs are each layer'"'"'s; a carried Conv1d computes its last row only)\n"
+      }' "$1" "$2"
+  done
 }
 
 # check NAME POLICY [INPUTS]: build the firmware with POLICY (and INPUTS, default the
@@ -155,10 +161,10 @@ same_cost() {
 # for the paper file (8 M with int16 activations, 7 M with int8): a report, not a failure.
 target() {
   awk -v name="$1" -v lim="$2" '
-    /^# step [0-9]+ instructions / { if ($5 > hi) hi = $5 }
+    /^# step [0-9]+ instructions / { if ($5 > hi) hi = $5; if ($3 > 0 && $5 > later) later = $5 }
     END {
       verdict = hi <= lim ? "met" : sprintf("NOT met, %d over", hi - lim)
-      printf "target (%s): at most %d instructions a step: %s (worst step %d)\n", name, lim, verdict, hi
+      printf "target (%s): at most %d instructions a step: %s (worst step %d; after the first at most %d)\n", name, lim, verdict, hi, later
     }' "$LAST_DEV"
 }
 

@@ -5,7 +5,8 @@
 //! - [`Policy`]: loads a file validated by `model_format` onto an arena the caller owns
 //!   (`Policy::new(file, arena)`, sized by [`Policy::arena_bytes`]) and steps it:
 //!   `step(frame, scalars) -> Decision`. The latents of the last frames stay in the arena,
-//!   so each step encodes only the newest frame.
+//!   so each step encodes only the newest frame; and the head's temporal convolutions carry
+//!   over all but their last output row from the step before (`carry.rs`).
 //! - [`Decision`]: the chosen action, its decoded steer/throttle, the mask, the raw logits
 //!   and value.
 //! - [`actions`]: the nine action spaces of SPEC §1 and their masks, shared with the trainer.
@@ -17,7 +18,8 @@
 //! - [`Error`]: every way loading can fail; stepping cannot fail.
 //!
 //! Guarantees: no allocation, no panic for any file that validated and any input, and no
-//! loop bound that depends on the data, so a step costs the same every time.
+//! loop bound that depends on the data, so a step costs the same every time (the first of
+//! an episode, which fills the history and computes every Conv1d row, a fixed amount more).
 //!
 //! Memory: the arena (the file says how much, [`Policy::arena_bytes`]; on x86_64 it also
 //! holds the weights `Policy::new` repacks for the SIMD kernels, `prepared.rs`) and the
@@ -40,6 +42,7 @@ extern crate std;
 compile_error!("the reins runtime supports little-endian targets only");
 
 pub mod actions;
+mod carry;
 mod decision;
 mod error;
 mod exec;

@@ -1,6 +1,7 @@
 //! [`Policy`]: load a validated file onto a caller-owned arena, then step it.
 
 use crate::actions::{ActionConfig, MaskRules, SteerState, MAX_ACTIONS};
+use crate::carry::{self, Carried, MAX_CARRIED};
 use crate::decision::Decision;
 use crate::error::Error;
 use crate::exec::{self, range, Kernels};
@@ -24,7 +25,8 @@ pub const SCALARS: usize = 5;
 /// Memory is the arena the caller passes (at least [`Policy::arena_bytes`]); nothing is
 /// allocated. Each `step` costs the same for every input: every loop bound comes from the
 /// file, never from the data (the first step of an episode copies the latent into every
-/// history row instead of one, a few hundred bytes more).
+/// history row instead of one, and computes every row of the head's Conv1d layers where the
+/// later steps carry all but the last over from the step before: `crate::carry`).
 pub struct Policy<'a> {
     file: PolicyFile<'a>,
     arena: &'a mut [u8],
@@ -41,6 +43,12 @@ pub struct Policy<'a> {
     standstill_rule: bool,
     /// The next step is the first of an episode: fill the whole history.
     fresh: bool,
+    /// This step follows another of the same episode: the carried Conv1d ops compute their
+    /// last row only (`crate::carry`).
+    carry: bool,
+    /// The head's Conv1d ops whose rows carry over from step to step, and how many.
+    carried: [Carried; MAX_CARRIED],
+    n_carried: usize,
     kernels: Kernels,
     /// The fast kernels' path: [`Fast::detect`] at construction.
     fast: Fast,
@@ -55,12 +63,15 @@ pub struct Policy<'a> {
 
 impl<'a> Policy<'a> {
     /// Bytes of arena the file needs (validates the file): the file's activation arena, plus
+    /// a copy of the last output of each Conv1d whose rows carry over between steps
+    /// (`crate::carry`; 1,280 bytes for the paper network with int16 activations), plus
     /// on x86_64 its dense convolutions' weights repacked for the SIMD kernels
     /// (`crate::prepared`, written once by `new`; 215,041 bytes for the paper network), plus a
     /// byte of alignment slack for each where the file has int16 tensors.
     pub fn arena_bytes(file: &[u8]) -> Result<usize, Error> {
         let pf = PolicyFile::parse(file)?;
-        Ok(pf.header.arena_bytes as usize + align_slack(&pf) + prepared::bytes(&pf))
+        let carried = carry::plan(&pf).2;
+        Ok(pf.header.arena_bytes as usize + carried + align_slack(&pf) + prepared::bytes(&pf))
     }
 
     /// Bytes of [`Policy::arena_bytes`] that hold the weights repacked for this target's
@@ -106,16 +117,18 @@ impl<'a> Policy<'a> {
         } else {
             0
         };
+        let (carried, n_carried, carried_bytes) = carry::plan(&pf);
         let needed = h.arena_bytes;
         let extra = prepared::bytes(&pf);
-        if arena.len() < needed as usize + skip + extra {
-            let all = needed as usize + slack + extra;
+        let ours = needed as usize + carried_bytes;
+        if arena.len() < ours + skip + extra {
+            let all = ours + slack + extra;
             return Err(Error::ArenaTooSmall {
                 needed: u32::try_from(all).unwrap_or(u32::MAX),
                 available: arena.len(),
             });
         }
-        let (arena, rest) = arena[skip..].split_at_mut(needed as usize);
+        let (arena, rest) = arena[skip..].split_at_mut(ours);
         let prepared = prepare_region(&pf, rest);
         let io = h.io;
         let r = |id: TensorId| io_range(pf.tensors(), id, needed);
@@ -134,6 +147,9 @@ impl<'a> Policy<'a> {
             state: config.initial_state(),
             standstill_rule: o.features & model_format::obs_features::STANDSTILL_THROTTLE != 0,
             fresh: true,
+            carry: false,
+            carried,
+            n_carried,
             kernels: Kernels::Fast,
             fast: Fast::detect(),
             frame,
@@ -243,7 +259,8 @@ impl<'a> Policy<'a> {
         }
         // (2) The encoder.
         self.run_ops(0, enc, &mut after_op);
-        // (3) The history.
+        // (3) The history (and whether the head's Conv1d rows carry over from the last step).
+        self.carry = !self.fresh;
         self.push_latent();
         // (4) The scalars, placed in the file's order.
         let sc = self.tensor(self.file.header.io.scalars);
@@ -289,10 +306,41 @@ impl<'a> Policy<'a> {
                 #[cfg(not(target_arch = "x86_64"))]
                 let wt = prepared; // empty: nothing is prepared off x86_64
                 let (t, k, f) = (self.file.tensors(), self.kernels, self.fast);
-                exec::run(op, t, self.arena, k, f, wt);
+                match self.carried[..self.n_carried].iter().find(|c| c.op == i) {
+                    None => {
+                        exec::run(op, t, self.arena, k, f, wt);
+                    }
+                    Some(&c) => Self::run_carried(c, op, t, self.arena, k, f, wt, self.carry),
+                }
             }
             after_op(i);
         }
+    }
+
+    /// A carried Conv1d (`crate::carry`): after the first step of an episode (`carry`) its
+    /// output rows but the last from its copy of the last step's, shifted up a row, and the
+    /// last computed; on the first, every row. Then the output into the copy. The reference
+    /// kernels compute every row always (their bits are the ones the carried rows must equal).
+    #[allow(clippy::too_many_arguments)]
+    fn run_carried(
+        c: Carried,
+        op: &model_format::Op<'_>,
+        t: &[Tensor],
+        arena: &mut [u8],
+        k: Kernels,
+        f: Fast,
+        wt: &[i16],
+        carry: bool,
+    ) {
+        let (o0, o1) = c.out;
+        let len = o1 - o0;
+        if carry && k == Kernels::Fast && len > c.row {
+            arena.copy_within(c.copy + c.row..c.copy + len, o0);
+            exec::run_conv1d_last(op, t, arena, k, f, wt, 1);
+        } else {
+            exec::run(op, t, arena, k, f, wt);
+        }
+        arena.copy_within(o0..o1, c.copy);
     }
 
     fn push_latent(&mut self) {

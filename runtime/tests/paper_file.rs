@@ -67,5 +67,44 @@ fn the_paper_file_prepares_the_bytes_the_docs_state() {
         (false, _) => 0,
     };
     assert_eq!(prepared, expected);
-    assert_eq!(Policy::arena_bytes(&file).unwrap(), 53_248 + 1 + prepared);
+    // The activations, then the copies of the two Conv1d outputs whose rows carry over
+    // between steps (3 x 128 and 2 x 128 int16).
+    assert_eq!(
+        Policy::arena_bytes(&file).unwrap(),
+        53_248 + 2 * (3 + 2) * 128 + 1 + prepared
+    );
+}
+
+/// The Conv1d rows a step carries over from the last (the fast kernels compute only each
+/// carried layer's last row after an episode's first step; the reference ones every row)
+/// are the rows a full computation gives, through episodes cut short by `reset` and resumed
+/// on another kernel path. A failure means a carried row is stale or shifted wrongly.
+#[test]
+#[cfg_attr(miri, ignore = "the paper network is minutes a step under Miri")]
+fn carried_conv1d_rows_equal_a_full_computation_across_resets() {
+    for name in ["paper-rel-0.5.rpol", "paper-rel-0.5-int8.rpol"] {
+        let file = fixture(name);
+        let run = |k: Kernels| {
+            let mut arena = vec![0u8; Policy::arena_bytes(&file).unwrap()];
+            let mut p = Policy::new(&file, &mut arena).unwrap();
+            p.set_kernels(k);
+            let paths: Vec<KernelPath> = support::kernel_paths().iter().map(|f| f.path()).collect();
+            let mut rng = Rng(23);
+            let mut out = Vec::new();
+            for step in 0..9 {
+                if step == 4 || step == 6 {
+                    p.reset();
+                }
+                if k == Kernels::Fast {
+                    p.set_kernel_path(paths[step % paths.len()]).unwrap();
+                }
+                let mut frame = [0u8; FRAME_BYTES];
+                frame.iter_mut().for_each(|b| *b = rng.next_u64() as u8);
+                let scalars = [0; 5].map(|_| rng.unit() as f32 * 2.0 - 1.0);
+                out.push(p.step(&frame, &scalars));
+            }
+            out
+        };
+        assert_eq!(run(Kernels::Fast), run(Kernels::Reference), "{name}");
+    }
 }

@@ -231,9 +231,13 @@ fn paper_preset_file_meets_size_and_arena_targets() {
         "policy file {} bytes > 1.2 MiB",
         bytes.len()
     );
+    // What the device's 64 KiB arena must hold: the activations, the carried Conv1d rows
+    // and the alignment byte (nothing is prepared off x86_64).
+    let device = runtime::Policy::arena_bytes(&bytes).unwrap()
+        - runtime::Policy::prepared_bytes(&bytes).unwrap();
     assert!(
-        f.header.arena_bytes <= 65_536,
-        "arena {} bytes > 64 KiB",
+        device <= 65_536,
+        "arena {device} bytes > 64 KiB (the file's activations {})",
         f.header.arena_bytes
     );
     // int16 activations by default; the paper's 1,280-input latent layer would overflow at

@@ -146,13 +146,15 @@ fn main() -> ! {
                 op_hi[k] = op_hi[k].max(t);
             }
         }
-        if i == 0 {
+        // The first step (which fills the history and computes every Conv1d row) and the
+        // second (what every later one costs: the Conv1d rows carry over), op by op.
+        if i <= 1 {
             for (op, t) in per_op
                 .iter()
                 .enumerate()
                 .take(policy.file().header.op_count as usize)
             {
-                hprintln!("# op {} instructions {}", op, t * cal_instr / cal_ticks);
+                hprintln!("# op {} instructions {} in step {}", op, t * cal_instr / cal_ticks, i);
             }
         }
         counts[i] = dt * cal_instr / cal_ticks;
