@@ -31,8 +31,8 @@ pub(crate) struct Carried {
 
 /// The carried ops of `pf` in op order, how many, and the bytes their copies take, laid out
 /// from the arena's byte `pf.header.arena_bytes` on: each Conv1d without padding whose input
-/// is the history or a carried op's output, whose output has at least two rows, and whose
-/// input and output no other op writes.
+/// is the history (a row of it one latent) or a carried op's output, whose output has at
+/// least two rows, and whose input and output no other op writes.
 pub(crate) fn plan(pf: &PolicyFile<'_>) -> ([Carried; MAX_CARRIED], usize, usize) {
     let mut carried = [Carried::default(); MAX_CARRIED];
     let (mut n, mut bytes) = (0, 0);
@@ -50,15 +50,19 @@ pub(crate) fn plan(pf: &PolicyFile<'_>) -> ([Carried; MAX_CARRIED], usize, usize
         else {
             continue;
         };
-        let Some(o) = tensors.get(output as usize) else {
+        let (Some(i), Some(o)) = (tensors.get(input as usize), tensors.get(output as usize)) else {
             continue;
         };
+        // The history moves by one latent a step: a row of the input must be one.
+        let latent = tensors.get(pf.header.io.latent as usize).map(|t| t.bytes());
+        let step_is_row = input != pf.header.io.history
+            || (i.shape[0] > 0 && latent == Some(i.bytes() / i.shape[0] as u64));
         let rows = o.shape[0] as usize;
         let fits = n < MAX_CARRIED && rows >= 2;
         let input_moves = moving[..n_moving].contains(&input);
         // The history has no writer among the ops; a carried output has its own op only.
         let own = writers(input) == usize::from(input != pf.header.io.history);
-        if !(fits && input_moves && own && writers(output) == 1) {
+        if !(fits && input_moves && step_is_row && own && writers(output) == 1) {
             continue;
         }
         let out = range(o);
