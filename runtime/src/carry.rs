@@ -11,10 +11,15 @@
 //! The cost stays fixed: every step after the first of an episode does the same (the first,
 //! which fills the history, computes every row, as the cost check reports apart). The arena
 //! the activations share may reuse an output's bytes before the next step, so each carried
-//! op keeps its own copy past the file's activation arena ([`bytes`]).
+//! op keeps its own copy past the file's activation arena (the bytes [`plan`] counts).
 
-use crate::exec::range;
-use model_format::{op_io, Op, PolicyFile, TensorId};
+use crate::exec::{
+    as_i8, channel_quant, conv1d_shape, each_pair, out_quant, range, view, view_mut, In, Kernels,
+    Out, Split,
+};
+use crate::kernels::fast::Fast;
+use crate::kernels::reference;
+use model_format::{op_io, Op, PolicyFile, Tensor, TensorId};
 
 /// Most Conv1d ops carried over (the paper's head has two).
 pub(crate) const MAX_CARRIED: usize = 4;
@@ -78,4 +83,67 @@ pub(crate) fn plan(pf: &PolicyFile<'_>) -> ([Carried; MAX_CARRIED], usize, usize
         n_moving += 1;
     }
     (carried, n, bytes)
+}
+
+/// Runs the Conv1d `op` (no padding; stride 1, as every Conv1d) for its last `rows` output
+/// rows only, from the last `kernel + rows - 1` rows of its input: the rows a step cannot
+/// carry over from the previous one (see the module doc). Same kernels and bits as [`crate::exec::run`] on
+/// those rows. Returns false for any other op, a padded one, or tensors that did not resolve
+/// (never for what [`plan`] picks from a validated file).
+pub(crate) fn run_last_rows(
+    op: &Op<'_>,
+    tensors: &[Tensor],
+    arena: &mut [u8],
+    k: Kernels,
+    f: Fast,
+    wt: &[i16],
+    rows: usize,
+) -> bool {
+    let Op::Conv1d {
+        input,
+        output,
+        kernel,
+        pad: 0,
+        act,
+        ref params,
+    } = *op
+    else {
+        return false;
+    };
+    let (Some(i), Some(o)) = (tensors.get(input as usize), tensors.get(output as usize)) else {
+        return false;
+    };
+    let Some(sp) = Split::new(arena, o) else {
+        return false;
+    };
+    let Some(xb) = sp.input(i) else {
+        return false;
+    };
+    let mut s = conv1d_shape(i, o, kernel, 0);
+    if rows == 0 || rows > s.ho {
+        return false;
+    }
+    // Output rows `ho - rows..` read input rows `ho - rows..h` (stride 1, no padding).
+    let (x0, y0) = (
+        (s.ho - rows) * s.cin * i.dtype.size() as usize,
+        (s.ho - rows) * s.cout * o.dtype.size() as usize,
+    );
+    (s.h, s.ho) = (s.h - (s.ho - rows), rows);
+    let (Some(xb), Some(yb)) = (xb.get(x0..), sp.out.get_mut(y0..)) else {
+        return false;
+    };
+    let (Some(x), Some(y)) = (view(xb, i.dtype), view_mut(yb, o.dtype)) else {
+        return false;
+    };
+    let (w, q, oq) = (
+        as_i8(params.weights),
+        channel_quant(params),
+        out_quant(i, o, act),
+    );
+    let fast = (k == Kernels::Fast).then_some(f);
+    each_pair!(x, y, |a, b| match fast {
+        Some(f) => f.conv_prepared(&s, a, w, wt, &q, &oq, b),
+        None => reference::conv(&s, a, w, &q, &oq, b),
+    });
+    true
 }

@@ -67,18 +67,18 @@ pub(crate) fn as_i16_mut(b: &mut [u8]) -> Option<&mut [i16]> {
 }
 
 /// An activation tensor's elements, by type.
-enum In<'s> {
+pub(crate) enum In<'s> {
     I8(&'s [i8]),
     I16(&'s [i16]),
 }
 
 /// An activation output's elements, by type.
-enum Out<'s> {
+pub(crate) enum Out<'s> {
     I8(&'s mut [i8]),
     I16(&'s mut [i16]),
 }
 
-fn view(b: &[u8], d: DType) -> Option<In<'_>> {
+pub(crate) fn view(b: &[u8], d: DType) -> Option<In<'_>> {
     match d {
         DType::I8 => Some(In::I8(as_i8(b))),
         DType::I16 => as_i16(b).map(In::I16),
@@ -86,7 +86,7 @@ fn view(b: &[u8], d: DType) -> Option<In<'_>> {
     }
 }
 
-fn view_mut(b: &mut [u8], d: DType) -> Option<Out<'_>> {
+pub(crate) fn view_mut(b: &mut [u8], d: DType) -> Option<Out<'_>> {
     match d {
         DType::I8 => Some(Out::I8(as_i8_mut(b))),
         DType::I16 => as_i16_mut(b).map(Out::I16),
@@ -116,18 +116,19 @@ macro_rules! each_pair {
         }
     };
 }
+pub(crate) use each_pair;
 
 /// The arena around one op's output: the bytes before it, the output, the bytes after it.
-struct Split<'s> {
+pub(crate) struct Split<'s> {
     left: &'s [u8],
-    out: &'s mut [u8],
+    pub(crate) out: &'s mut [u8],
     right: &'s [u8],
     out_start: usize,
     out_end: usize,
 }
 
 impl<'s> Split<'s> {
-    fn new(arena: &'s mut [u8], out: &Tensor) -> Option<Split<'s>> {
+    pub(crate) fn new(arena: &'s mut [u8], out: &Tensor) -> Option<Split<'s>> {
         let (s, e) = range(out);
         if s > e || e > arena.len() {
             return None;
@@ -144,7 +145,7 @@ impl<'s> Split<'s> {
     }
 
     /// An input tensor's bytes, if they lie wholly before or after the output.
-    fn input(&self, t: &Tensor) -> Option<&'s [u8]> {
+    pub(crate) fn input(&self, t: &Tensor) -> Option<&'s [u8]> {
         let (s, e) = range(t);
         if e <= self.out_start {
             self.left.get(s..e)
@@ -156,7 +157,7 @@ impl<'s> Split<'s> {
     }
 }
 
-fn channel_quant<'a>(p: &Weights<'a>) -> ChannelQuant<'a> {
+pub(crate) fn channel_quant<'a>(p: &Weights<'a>) -> ChannelQuant<'a> {
     ChannelQuant {
         bias: p.requant.bias,
         multiplier: p.requant.multiplier,
@@ -164,7 +165,7 @@ fn channel_quant<'a>(p: &Weights<'a>) -> ChannelQuant<'a> {
     }
 }
 
-fn out_quant(i: &Tensor, o: &Tensor, act: Clamp) -> OutQuant {
+pub(crate) fn out_quant(i: &Tensor, o: &Tensor, act: Clamp) -> OutQuant {
     OutQuant {
         in_zp: i.zero_point,
         out_zp: o.zero_point,
@@ -255,7 +256,7 @@ pub(crate) fn fc_weights<'a>(op: &Op<'a>, tensors: &[Tensor]) -> Option<(usize, 
 }
 
 /// Geometry of a Conv1d over `[T, C]`: `[H = T, W = 1, C]` with a k x 1 window.
-fn conv1d_shape(i: &Tensor, o: &Tensor, kernel: u8, pad: u8) -> ConvShape {
+pub(crate) fn conv1d_shape(i: &Tensor, o: &Tensor, kernel: u8, pad: u8) -> ConvShape {
     ConvShape {
         h: i.shape[0] as usize,
         w: 1,
@@ -488,68 +489,5 @@ pub(crate) fn run(
             _ => return false,
         },
     }
-    true
-}
-
-/// Runs the Conv1d `op` (no padding; stride 1, as every Conv1d) for its last `rows` output
-/// rows only, from the last `kernel + rows - 1` rows of its input: the rows a step cannot
-/// carry over from the previous one (`crate::carry`). Same kernels and bits as [`run`] on
-/// those rows. Returns false for any other op, a padded one, or tensors that did not resolve
-/// (never for what `crate::carry` picks from a validated file).
-pub(crate) fn run_conv1d_last(
-    op: &Op<'_>,
-    tensors: &[Tensor],
-    arena: &mut [u8],
-    k: Kernels,
-    f: Fast,
-    wt: &[i16],
-    rows: usize,
-) -> bool {
-    let Op::Conv1d {
-        input,
-        output,
-        kernel,
-        pad: 0,
-        act,
-        ref params,
-    } = *op
-    else {
-        return false;
-    };
-    let (Some(i), Some(o)) = (tensors.get(input as usize), tensors.get(output as usize)) else {
-        return false;
-    };
-    let Some(sp) = Split::new(arena, o) else {
-        return false;
-    };
-    let Some(xb) = sp.input(i) else {
-        return false;
-    };
-    let mut s = conv1d_shape(i, o, kernel, 0);
-    if rows == 0 || rows > s.ho {
-        return false;
-    }
-    // Output rows `ho - rows..` read input rows `ho - rows..h` (stride 1, no padding).
-    let (x0, y0) = (
-        (s.ho - rows) * s.cin * i.dtype.size() as usize,
-        (s.ho - rows) * s.cout * o.dtype.size() as usize,
-    );
-    (s.h, s.ho) = (s.h - (s.ho - rows), rows);
-    let (Some(xb), Some(yb)) = (xb.get(x0..), sp.out.get_mut(y0..)) else {
-        return false;
-    };
-    let (Some(x), Some(y)) = (view(xb, i.dtype), view_mut(yb, o.dtype)) else {
-        return false;
-    };
-    let (w, q, oq) = (
-        as_i8(params.weights),
-        channel_quant(params),
-        out_quant(i, o, act),
-    );
-    let fast = (k == Kernels::Fast).then_some(f);
-    each_pair!(x, y, |a, b| match fast {
-        Some(f) => f.conv_prepared(&s, a, w, wt, &q, &oq, b),
-        None => reference::conv(&s, a, w, &q, &oq, b),
-    });
     true
 }

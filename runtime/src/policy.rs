@@ -336,7 +336,7 @@ impl<'a> Policy<'a> {
         let len = o1 - o0;
         if carry && k == Kernels::Fast && len > c.row {
             arena.copy_within(c.copy + c.row..c.copy + len, o0);
-            exec::run_conv1d_last(op, t, arena, k, f, wt, 1);
+            carry::run_last_rows(op, t, arena, k, f, wt, 1);
         } else {
             exec::run(op, t, arena, k, f, wt);
         }
