@@ -716,11 +716,13 @@ fn int16_lookup_paths_match_on_every_code() {
         let mut got = vec![0i16; x.len()];
         f.lut16(&table, &x, &mut got);
         assert_eq!(want, got, "path {}", f.path());
+        // From code 1000 on, or earlier where Miri's every 61st code leaves too few.
+        let at = 1000.min(x.len() - 130);
         for n in 0..130 {
             let mut short = vec![0i16; n];
-            f.lut16(&table, &x[1000..1000 + n], &mut short);
+            f.lut16(&table, &x[at..at + n], &mut short);
             assert_eq!(
-                &want[1000..1000 + n],
+                &want[at..at + n],
                 &short[..],
                 "path {} length {n}",
                 f.path()
