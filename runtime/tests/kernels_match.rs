@@ -114,14 +114,20 @@ struct Conv {
 
 fn conv_case(depthwise: bool, one_d: bool) -> impl Strategy<Value = Conv> {
     // Under Miri, which checks memory accesses at thousands of times the cost, maps small
-    // enough for seconds a case, still past one SIMD block of channels.
-    let (hw, c) = if MIRI { (5, 20) } else { (10, 40) };
+    // enough for seconds a case, still past one SIMD block of channels, and no 5 x 5 window:
+    // with its padding of up to four a side, one such case took minutes.
+    let (hw, c) = if MIRI { (4, 20) } else { (10, 40) };
+    let k = if MIRI {
+        vec![1usize, 2, 3]
+    } else {
+        vec![1, 2, 3, 5]
+    };
     (
         1usize..hw,
         1usize..hw,
         1usize..c,
-        1usize..24,
-        prop::sample::select(vec![1usize, 2, 3, 5]),
+        1usize..if MIRI { 20 } else { 24 },
+        prop::sample::select(k),
         1usize..4,
         0usize..5,
         any::<u64>(),
@@ -164,7 +170,7 @@ fn conv_case(depthwise: bool, one_d: bool) -> impl Strategy<Value = Conv> {
 /// are crossed (past 48 and past 256 channels); kernels 1 (pointwise, read in place with
 /// int16 inputs) and 3 (the stem's strip).
 fn wide_conv_case() -> impl Strategy<Value = Conv> {
-    let (hw, cin, cout) = if MIRI { (4, 8, 70) } else { (6, 48, 300) };
+    let (hw, cin, cout) = if MIRI { (3, 8, 70) } else { (6, 48, 300) };
     (
         1usize..hw,
         1usize..hw,
@@ -296,12 +302,17 @@ struct Fc {
 
 fn fc_case() -> impl Strategy<Value = Fc> {
     // Up to past CHUNK (512 inputs) and ACC (256 outputs), so both blockings are crossed.
-    (
-        prop_oneof![1usize..40, 500usize..if MIRI { 530 } else { 1100 }],
-        prop_oneof![1usize..20, 250usize..if MIRI { 258 } else { 270 }],
-        any::<u64>(),
-    )
-        .prop_map(|(n, cout, seed)| Fc { n, cout, seed })
+    let dims = if MIRI {
+        // Under Miri one blocking at a time: both at once was half a minute a case.
+        prop_oneof![(500usize..530, 1usize..20), (1usize..40, 250usize..258)].boxed()
+    } else {
+        (
+            prop_oneof![1usize..40, 500usize..1100],
+            prop_oneof![1usize..20, 250usize..270],
+        )
+            .boxed()
+    };
+    (dims, any::<u64>()).prop_map(|((n, cout), seed)| Fc { n, cout, seed })
 }
 
 fn fc_data<A: Act, B: Act>(c: &Fc) -> (Vec<A>, Vec<i8>, Quant, OutQuant) {
@@ -411,8 +422,9 @@ fn run_add<A: Act>(c: &Add, k: Option<Fast>) -> Vec<A> {
 macro_rules! same_bits {
     ($($(#[$meta:meta])* $name:ident: $strategy:expr => |$case:ident, $k:ident| $run:expr;)*) => {
         proptest! {
-            // A handful under Miri, which checks the memory accesses rather than the arithmetic.
-            #![proptest_config(ProptestConfig::with_cases(if MIRI { 2 } else { 160 }))]
+            // One under Miri, which checks the memory accesses rather than the arithmetic (a
+            // new random case each run; the normal run takes 160).
+            #![proptest_config(ProptestConfig::with_cases(if MIRI { 1 } else { 160 }))]
             $(
                 #[test]
                 $(#[$meta])*
