@@ -5,7 +5,8 @@
 # nothing is skipped. Extra arguments go to pytest.
 #
 # The first run builds the simulator, the runtime and PyO3 in release (several minutes on two
-# cores); later runs reuse python/target and take seconds.
+# cores); later runs reuse python/target and take seconds. PYTHON_TEST_BUILD_ONLY=1 stops
+# after the install (CI builds it in the background while other stages run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -21,4 +22,8 @@ fi
 # The build runs at low priority: it must not starve whatever else the machine is doing.
 nice -n 5 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
   ./python pytest gymnasium numpy mcap zstandard
+if [ "${PYTHON_TEST_BUILD_ONLY:-0}" = 1 ]; then
+  echo "python-test: installed into $VENV (PYTHON_TEST_BUILD_ONLY=1: no tests run)"
+  exit 0
+fi
 exec "$VENV/bin/python" -m pytest python/tests -q -p no:cacheprovider "$@"
