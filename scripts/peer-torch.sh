@@ -50,5 +50,12 @@ sv = statistics.median(x["runtime_step_us_p50"] for x in s) / 1e3
 path = s[0].get("runtime_kernel_path", "?")
 print(f"{'runtime_step_b1_ms':<26}{tv:>10.3f}{sv:>10.3f}{tv / sv:>17.2f}x  "
       f"(integer runtime, {path} kernels, p50)")
+# How far the step is from the core's multiply-accumulate limit, measured in the same rounds.
+if "runtime_mac_limit_us" in s[0]:
+    lim = statistics.median(x["runtime_mac_limit_us"] for x in s)
+    over = statistics.median(x["runtime_step_over_mac_limit"] for x in s)
+    print(f"{'mac_limit_ms':<26}{'':>10}{lim / 1e3:>10.3f}{'':>18}  "
+          f"({s[0]['runtime_macs_per_step']} MACs at {s[0]['runtime_mac_instruction']}'s peak; "
+          f"the step is {over:.2f}x it)")
 PY
 rm -rf "$OUT"

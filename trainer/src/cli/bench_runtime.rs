@@ -9,15 +9,22 @@
 //! kind (stem, pointwise, depthwise, FC, Conv1D, tables, ...), the host's counterpart of the
 //! embedded check's instructions per op kind.
 //! [`RuntimeBench::json_fields`] gives the keys `reins bench --json` prints, the kernel path
-//! the policy chose for this CPU (`runtime_kernel_path`: `avx2`, `sse2`, ...) among them.
+//! the policy chose for this CPU (`runtime_kernel_path`: `avx2`, `sse2`, ...) among them,
+//! and that path's multiply-accumulate limit on the same core in the same minutes
+//! ([`super::bench_peak`]): `runtime_mac_limit_us` (the step's MACs at the fastest peak
+//! sample) and `runtime_step_over_mac_limit` (the step over its limit, window by window).
 use std::time::Instant;
 
 use runtime::{Policy, FRAME_BYTES};
+
+use super::bench_peak::{MacPeak, MacProbe};
 
 /// Steps run before timing (caches, branch predictors, frequency ramp-up).
 const WARMUP: usize = 100;
 /// Distinct inputs cycled through.
 const INPUTS: usize = 8;
+/// Steps between two samples of the MAC peak.
+const WINDOW: usize = 25;
 
 /// The step-time distribution of one policy file.
 #[derive(Clone, Debug, PartialEq)]
@@ -37,6 +44,13 @@ pub struct RuntimeBench {
     pub steps: usize,
     /// Median microseconds a step spends in each op kind, in the file's op order.
     pub op_kind_us: Vec<(&'static str, f64)>,
+    /// The kernel path's multiply-accumulate peak on the pinned core (`None`: no SIMD dense
+    /// instruction on this path).
+    pub mac_peak: Option<MacPeak>,
+    /// The median over windows of [`WINDOW`] steps of the window's median step over the MAC
+    /// limit of a peak sample taken right after it: how far the step is from the core's
+    /// multiply-accumulate rate, with the VM's moving speed in both figures alike.
+    pub step_over_mac_limit: Option<f64>,
 }
 
 impl RuntimeBench {
@@ -57,6 +71,16 @@ impl RuntimeBench {
         put("runtime_steps_timed", self.steps.into());
         for (kind, us) in &self.op_kind_us {
             put(&format!("runtime_op_us_{kind}"), (*us).into());
+        }
+        if let Some(p) = &self.mac_peak {
+            let limit = p.limit_us(self.macs_per_step);
+            put("runtime_mac_instruction", p.instruction.into());
+            put("runtime_mac_peak_gmacs", p.gmacs.into());
+            put("runtime_mac_limit_us", limit.into());
+            put(
+                "runtime_step_over_mac_limit",
+                self.step_over_mac_limit.into(),
+            );
         }
         m
     }
@@ -100,7 +124,10 @@ pub fn runtime_bench(policy_bytes: &[u8], steps: usize) -> Result<RuntimeBench, 
         std::hint::black_box(policy.step(&frames[i % INPUTS], &scalars[i % INPUTS]));
     }
     let steps = steps.max(1);
+    let probe = MacProbe::new(policy.kernel_path().name());
     let mut us = Vec::with_capacity(steps);
+    // Per window of steps: its median step over the MAC limit of the peak sampled after it.
+    let mut over_limit = Vec::with_capacity(steps / WINDOW + 1);
     for i in 0..steps {
         let (f, s) = (&frames[i % INPUTS], &scalars[i % INPUTS]);
         let t = Instant::now();
@@ -109,10 +136,18 @@ pub fn runtime_bench(policy_bytes: &[u8], steps: usize) -> Result<RuntimeBench, 
         if i % 1000 == 999 {
             policy.reset(); // episodes end; the first step after a reset is timed too
         }
+        if let Some(p) = probe.filter(|_| i % WINDOW == WINDOW - 1 || i + 1 == steps) {
+            let mut w = us[i + 1 - (i % WINDOW + 1)..].to_vec();
+            w.sort_by(f64::total_cmp);
+            over_limit.push(w[w.len() / 2] * p.sample() * 1e3 / macs_per_step.max(1) as f64);
+        }
     }
     us.sort_by(f64::total_cmp);
+    over_limit.sort_by(f64::total_cmp);
     let pct = |p: f64| us[((us.len() - 1) as f64 * p).round() as usize];
     let op_kind_us = op_kinds(&mut policy, &frames, &scalars, steps.min(500));
+    let mac_peak = probe.map(|p| p.peak());
+    let step_over_mac_limit = over_limit.get(over_limit.len() / 2).copied();
     let pinned_cpu = pin.cpu;
     drop(pin);
     Ok(RuntimeBench {
@@ -126,6 +161,8 @@ pub fn runtime_bench(policy_bytes: &[u8], steps: usize) -> Result<RuntimeBench, 
         macs_per_step,
         steps,
         op_kind_us,
+        mac_peak,
+        step_over_mac_limit,
     })
 }
 
@@ -173,4 +210,34 @@ fn op_kinds(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_step_is_slower_than_its_mac_limit_window_by_window() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../fixtures/embedded/paper-rel-0.5.rpol"
+        );
+        let file = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+        let b = runtime_bench(&file, 60).expect("the fixture loads");
+        let fields = b.json_fields();
+        assert_eq!(b.steps, 60);
+        match (&b.mac_peak, b.step_over_mac_limit) {
+            (Some(p), Some(over)) => {
+                // A step faster than the core's MAC rate: the probe counts MACs it does not
+                // do, or a window's ratio is taken upside down.
+                assert!(over > 1.0, "step over MAC limit {over}, peak {p:?}");
+                assert!(fields.contains_key("runtime_mac_limit_us"));
+            }
+            (None, None) if cfg!(target_arch = "x86_64") => {
+                panic!("x86_64 has a dense instruction on every kernel path it picks")
+            }
+            (None, None) => eprintln!("SKIPPED: no MAC limit on this target's kernel path"),
+            other => panic!("a peak without its ratio, or the reverse: {other:?}"),
+        }
+    }
 }

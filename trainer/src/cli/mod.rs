@@ -1,6 +1,7 @@
 //! One file per subcommand. Pretrain, train, export and study need the `train` feature (burn);
 //! the rest is the deploy side and builds without it.
 pub mod bench;
+pub mod bench_peak;
 pub mod bench_runtime;
 pub mod curves;
 pub mod drive;
