@@ -58,7 +58,10 @@ ELF=$ROOT/runtime/firmware/target/thumbv7em-none-eabihf/release/reins-firmware
 
 # Host side first (it also writes the paper-sized policy when asked).
 echo "== embedded: host build"
-cargo build -q -p runtime --example embedded_host
+# With the workspace's feature resolution, not `-p runtime`'s: every unit of this build is
+# then one of `cargo test --workspace`'s, so after the tests it only links (`-p runtime`
+# alone resolves the runtime without `std` and rebuilds it at opt-level 3, minutes on CI).
+cargo build -q --workspace --example embedded_host
 HOST_BIN=$ROOT/target/debug/examples/embedded_host
 [ -n "${CARGO_TARGET_DIR:-}" ] && HOST_BIN=$CARGO_TARGET_DIR/debug/examples/embedded_host
 
