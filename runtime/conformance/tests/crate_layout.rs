@@ -1,6 +1,6 @@
 //! The library's own test harness is off (`[lib] test = false` in Cargo.toml: it held no test
 //! and cost a full opt-level-3 build of the crate), so a unit test written in `src/` would
-//! never run. This fails naming the file if one appears: move it to `tests/`.
+//! never run. This fails naming the file if one appears: move it to runtime/conformance/tests/.
 
 use std::path::{Path, PathBuf};
 
@@ -17,7 +17,7 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 
 #[test]
 fn no_unit_tests_in_src_where_the_lib_harness_is_off() {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../src");
     let mut files = vec![];
     rust_files(&src, &mut files);
     assert!(
@@ -35,6 +35,6 @@ fn no_unit_tests_in_src_where_the_lib_harness_is_off() {
     assert!(
         with_tests.is_empty(),
         "unit tests in {with_tests:?} never run (runtime's [lib] test = false): move them to \
-         runtime/tests/"
+         runtime/conformance/tests/"
     );
 }

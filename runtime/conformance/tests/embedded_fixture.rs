@@ -1,7 +1,7 @@
 //! The embedded check's inputs (fixtures/embedded/) are exactly what this generator writes,
 //! and the host's decisions on them are the committed ones. A failure here after a change to
 //! the file format or the kernels means the fixtures are stale: rerun with
-//! `REINS_WRITE_FIXTURES=1 cargo test -p runtime --test embedded_fixture` and review the diff
+//! `REINS_WRITE_FIXTURES=1 cargo test -p runtime-conformance --test embedded_fixture` and review the diff
 //! of decisions.txt (a changed decision is a behaviour change, not just a new file).
 mod support;
 
@@ -14,7 +14,7 @@ use support::testgraph::{self, Rng};
 const STEPS: usize = 8;
 
 fn dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fixtures/embedded")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/embedded")
 }
 
 /// A BEV-like frame: a background, a road band that drifts sideways step by step, lane

@@ -102,7 +102,7 @@ fn out_quant_of<A: Act, B: Act>(rng: &mut Rng) -> OutQuant {
     }
 }
 
-/// Run under Miri (`cargo +nightly miri test -p runtime --test kernels_match`, in CI).
+/// Run under Miri (`cargo +nightly miri test -p runtime-conformance --test kernels_match`, in CI).
 const MIRI: bool = cfg!(miri);
 
 /// A convolution case: geometry from proptest, contents from a seed.

@@ -9,7 +9,10 @@ use runtime::{Decision, KernelPath, Kernels, Policy, FRAME_BYTES};
 use support::testgraph::Rng;
 
 fn fixture(name: &str) -> Vec<u8> {
-    let path = format!("{}/../fixtures/embedded/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../../fixtures/embedded/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
     std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e} (fixtures/embedded/ is committed)"))
 }
 
