@@ -12,7 +12,7 @@
 /// `floor((p + 1 - 2^30 + 2^31 - 1) / 2^31) = floor((p + 2^30) / 2^31)`, the same expression
 /// as for a non-negative one; so the whole function is one arithmetic shift, `(p + 2^30) >>
 /// 31` (ties round up: an exact -0.5 gives 0, +0.5 gives 1). On a Cortex-M4 that is `SMULL`
-/// and a few adds instead of a 64-bit division. `tests/quant.rs` checks it against the
+/// and a few adds instead of a 64-bit division. `conformance/tests/quant.rs` checks it against the
 /// nudge-and-divide form in i128.
 #[inline(always)]
 pub fn srdhm(a: i32, b: i32) -> i32 {

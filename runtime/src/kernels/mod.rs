@@ -1,7 +1,7 @@
 //! int8 and int16 kernels (TFLite's int8 and 16x8 schemes: int8 weights, activations of
 //! either type, generic over [`Act`]): the plain [`reference`](mod@reference) kernels, which define the bits, and
 //! the [`fast`] ones the policy runs, which must produce the same bits for every input (the
-//! property test `tests/kernels_match.rs` checks this over random shapes, values and
+//! property test `conformance/tests/kernels_match.rs` checks this over random shapes, values and
 //! quantization parameters, on every [`KernelPath`] the CPU has).
 //!
 //! Laid out as TFLite Micro and CMSIS-NN are: one file per op for the fast kernels

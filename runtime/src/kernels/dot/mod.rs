@@ -20,7 +20,7 @@
 //!
 //! Every implementation must equal the scalar `Σ p[i] * w[i]` with wrapping i32 sums, which
 //! is what [`super::reference`] computes: each product is exact in i32 and the sums wrap, so
-//! every summation order returns the same bits. `tests/kernels_match.rs` runs the fast
+//! every summation order returns the same bits. `conformance/tests/kernels_match.rs` runs the fast
 //! kernels over each path this CPU has against the reference.
 
 #[cfg(reins_arm_dsp)]

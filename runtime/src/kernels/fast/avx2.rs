@@ -3,7 +3,7 @@
 //! products included, is `#[inline(always)]` (and the compiler's own vectorisation of the
 //! loops around them uses AVX2 too). Called only from [`super::Fast`], which holds an
 //! [`Avx2`] only where the CPU has AVX2. Each gives the bits of the reference kernel, which
-//! `tests/kernels_match.rs` checks on every CPU with AVX2.
+//! `conformance/tests/kernels_match.rs` checks on every CPU with AVX2.
 
 use super::{Act, AddParams, Avx2, ChannelQuant, ConvShape, OutQuant};
 use crate::kernels::reference;

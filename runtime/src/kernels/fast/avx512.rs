@@ -5,7 +5,8 @@
 //! channels per `vpdpwssd`, `depthwise_avx512.rs`). The other kernels of the path are
 //! AVX2's entries (`avx2.rs`), called with the [`Avx512`]'s [`crate::kernels::dot::Avx2`].
 //! Called only from [`super::Fast`], which holds an [`Avx512`] only where the CPU has those;
-//! each gives the reference's bits (`tests/kernels_match.rs` on every CPU that has them).
+//! each gives the reference's bits (`conformance/tests/kernels_match.rs` on every CPU that
+//! has them).
 
 use super::{Act, AddParams, Avx512, ChannelQuant, ConvShape, OutQuant};
 

@@ -1,8 +1,9 @@
 //! The int16 table lookup with interpolation on the paths without a gather (the Cortex-M4,
 //! SSE2, portable): each element's two neighbouring samples read as one unaligned word
 //! (`LDR` on the Cortex-M4) instead of four byte loads, the rest the reference's formula.
-//! Must equal [`crate::kernels::reference::lut16`] bit for bit (`tests/kernels_match.rs`
-//! runs every int16 code through it on the host's SSE2 path).
+//! Must equal [`crate::kernels::reference::lut16`] bit for bit
+//! (`conformance/tests/kernels_match.rs` runs every int16 code through it on the host's SSE2
+//! path).
 
 use model_format::LUT16_BYTES;
 

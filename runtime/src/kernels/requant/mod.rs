@@ -12,8 +12,8 @@
 //!
 //! Groups of channels at once where the kernel path has SIMD for it: `sse2.rs` (4 lanes),
 //! `avx2.rs` (8) and `avx512.rs` (16), reached through `dot::Isa::requant_lean_groups`; the Cortex-M4 path takes
-//! [`requant_dsp`] instead. Each must equal `quant::requant` (`tests/kernels_match.rs` and
-//! `tests/quant.rs` check it).
+//! [`requant_dsp`] instead. Each must equal `quant::requant`
+//! (`conformance/tests/kernels_match.rs` and `conformance/tests/quant.rs` check it).
 
 use super::dot::Isa;
 use super::{Act, ChannelQuant, OutQuant};
@@ -56,7 +56,7 @@ pub fn requant_lean(acc: i32, m: i32, left: u32, right: u32, mask: i32, oq: &Out
 /// - `e = 0`: SRDHM alone, `floor((acc m + 2^30) / 2^31)`.
 ///
 /// The sums stay within ±2^63 (`|acc m| < 2^62`, the nudge below 2^62). The int16 ADD's
-/// input rescalings (right shifts 0 and 1) take it; `tests/quant.rs` checks it against
+/// input rescalings (right shifts 0 and 1) take it; `conformance/tests/quant.rs` checks it against
 /// `quant::mbqm`.
 #[derive(Clone, Copy, Debug)]
 pub struct MbqmRight {
@@ -118,7 +118,7 @@ impl MbqmRight {
 ///   `2^30 - 2^31` borrows exactly the 1 that `acc >> 31` subtracts); the sum stays within
 ///   ±2^63, and `>> (31 + e)` is the high word shifted by `e - 1`, which fits in i32.
 ///
-/// `tests/quant.rs` checks it against `requant_i8` over the edges and a random sweep.
+/// `conformance/tests/quant.rs` checks it against `requant_i8` over the edges and a random sweep.
 #[inline(always)]
 pub fn requant_dsp(acc: i32, m: i32, khi: i32, sh: u32, oq: &OutQuant) -> i32 {
     mbqm_dsp(acc, m, khi, sh)
