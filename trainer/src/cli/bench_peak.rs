@@ -1,7 +1,6 @@
 //! `reins bench`: the machine's multiply-accumulate limit on one core, measured in the same
 //! run as the runtime's step, so that "how far from the hardware is the step" is one ratio
-//! of two figures taken in the same minutes (a VM's speed moves between minutes; a ratio in
-//! one run does not).
+//! of two figures taken in the same moments.
 //!
 //! [`MacProbe`] times the dense instruction of the kernel path the runtime chose on int16
 //! activations (the exporter's default): `vpdpwssd` on 512 bits (AVX-512 VNNI: 32 MACs),
@@ -44,7 +43,8 @@ impl MacProbe {
         })
     }
 
-    /// Billions of MACs a second in one timed repeat (about a quarter of a millisecond).
+    /// Billions of MACs a second in one timed repeat (240,000 instructions: about a tenth of
+    /// a millisecond).
     pub fn sample(&self) -> f64 {
         let t = Instant::now();
         std::hint::black_box((self.run)());
