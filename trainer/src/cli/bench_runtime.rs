@@ -137,7 +137,7 @@ pub fn runtime_bench(policy_bytes: &[u8], steps: usize) -> Result<RuntimeBench, 
             policy.reset(); // episodes end; the first step after a reset is timed too
         }
         if let Some(p) = probe.filter(|_| i % WINDOW == WINDOW - 1 || i + 1 == steps) {
-            let mut w = us[i + 1 - (i % WINDOW + 1)..].to_vec();
+            let mut w = us[i - i % WINDOW..].to_vec();
             w.sort_by(f64::total_cmp);
             over_limit.push(w[w.len() / 2] * p.sample() * 1e3 / macs_per_step.max(1) as f64);
         }
